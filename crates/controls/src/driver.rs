@@ -1,0 +1,218 @@
+//! The driver: follows a target speed with the accelerator and brake pedals, launches with the
+//! clutch, and holds the vehicle at stops (seed 003 §6.4.3, App. A.3).
+//!
+//! # Speed tracking
+//! A PI controller with feed-forward on the error `e = v_ref − v`:
+//! `u = K_p·e + K_i·∫e dt + K_ff·a_ref`, where `a_ref` is the target trace's slope just ahead
+//! (the driver reads the road ahead; published by the scenario). `u > 0` is accelerator
+//! `min(u, 1)`; `u < 0` is brake `min(−u·k_brake, 1)`. Seed 003 gives `K_p = 0.4`, `K_i = 0.01`
+//! (pedal fraction per m/s and per m); the feed-forward term and brake gain are drivelab's,
+//! because a pure PI with those gains trails a bus cycle's accelerations by several km/h.
+//!
+//! **Anti-windup:** conditional integration — the integrator holds while the pedal is
+//! saturated in the direction the error pushes, and is reset at every stop.
+//!
+//! # Stops
+//! With the target at zero and the vehicle below `stop_speed_mps`, the driver holds the brake at
+//! `hold_brake_pct` and the accelerator at zero.
+//!
+//! # Clutch (launch)
+//! The engagement rises with engine speed, `c = clamp((ω_e − ω_s)/(ω_f − ω_s), 0, 1)`, the way a
+//! driver slips the clutch and lets the engine pull — so at idle it is open, under load it slips
+//! near `ω_s…ω_f`, and it locks when the vehicle catches up. Once locked with the gearbox input
+//! above `ω_s` it is held fully closed. Braking to a stop lets the engine fall back to idle,
+//! which opens the clutch by the same law: the engine never stalls.
+
+use drivelab_core::controller::{Controller, SignalDecl};
+use drivelab_core::signal::{Bus, Registry, SignalId};
+use drivelab_core::units::RPM_TO_RADPS;
+use drivelab_core::CoreError;
+use serde::{Deserialize, Serialize};
+
+use drivelab_models::params::{check_min, check_range};
+
+/// Driver parameters as written in a vehicle file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriverParams {
+    /// Rate the controller runs at, Hz (100 Hz: a typical ECU task and controller-link rate).
+    #[serde(default = "crate::default_rate_hz")]
+    pub rate_hz: f64,
+    /// Proportional gain, pedal fraction per m/s of speed error.
+    pub kp_per_mps: f64,
+    /// Integral gain, pedal fraction per m of accumulated error.
+    pub ki_per_m: f64,
+    /// Feed-forward gain on the target acceleration, pedal fraction per m/s².
+    pub kff_per_mps2: f64,
+    /// Brake pedal per unit of negative controller output.
+    pub brake_gain: f64,
+    /// Below this speed with a zero target the driver holds the vehicle, m/s.
+    pub stop_speed_mps: f64,
+    /// Brake pedal while holding at a stop, %.
+    pub hold_brake_pct: f64,
+    /// Clutch engagement starts at this engine speed, rpm.
+    pub clutch_engage_start_rpm: f64,
+    /// Clutch fully engaged at this engine speed, rpm.
+    pub clutch_engage_full_rpm: f64,
+}
+
+impl DriverParams {
+    /// Validates into a runtime driver.
+    pub fn build(&self) -> Result<Driver, CoreError> {
+        check_min("driver.kp_per_mps", self.kp_per_mps, 0.0, false)?;
+        check_min("driver.ki_per_m", self.ki_per_m, 0.0, true)?;
+        check_min("driver.kff_per_mps2", self.kff_per_mps2, 0.0, true)?;
+        check_min("driver.brake_gain", self.brake_gain, 0.0, false)?;
+        check_min("driver.stop_speed_mps", self.stop_speed_mps, 0.0, true)?;
+        check_range(
+            "driver.hold_brake_pct",
+            self.hold_brake_pct,
+            0.0,
+            100.0,
+            false,
+        )?;
+        check_min(
+            "driver.clutch_engage_start_rpm",
+            self.clutch_engage_start_rpm,
+            0.0,
+            false,
+        )?;
+        if self.clutch_engage_full_rpm <= self.clutch_engage_start_rpm {
+            return Err(CoreError::param(
+                "driver.clutch_engage_full_rpm",
+                self.clutch_engage_full_rpm,
+                format!(
+                    "above driver.clutch_engage_start_rpm ({})",
+                    self.clutch_engage_start_rpm
+                ),
+            ));
+        }
+        let period = crate::period("driver.rate_hz", self.rate_hz)?;
+        Ok(Driver {
+            p: self.clone(),
+            period,
+            integral: 0.0,
+            ids: None,
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Ids {
+    target: SignalId,
+    target_accel: SignalId,
+    speed: SignalId,
+    engine_speed: SignalId,
+    gb_in_speed: SignalId,
+    clutch_state: SignalId,
+    accel: SignalId,
+    brake: SignalId,
+    clutch: SignalId,
+}
+
+/// The runtime driver.
+#[derive(Debug, Clone)]
+pub struct Driver {
+    p: DriverParams,
+    period: f64,
+    integral: f64,
+    ids: Option<Ids>,
+}
+
+const WRITES: &[SignalDecl] = &[
+    (
+        "Driver_AccelPedal_pct",
+        "accelerator pedal position, 0–100 %",
+    ),
+    ("Driver_BrakePedal_pct", "brake pedal position, 0–100 %"),
+    (
+        "Driver_ClutchEngage_pct",
+        "clutch engagement the driver asks for, 0 open – 100 closed",
+    ),
+];
+
+impl Controller for Driver {
+    fn name(&self) -> &'static str {
+        "driver"
+    }
+    fn writes(&self) -> &'static [SignalDecl] {
+        WRITES
+    }
+    fn connect(&mut self, r: &Registry) -> Result<(), CoreError> {
+        let [target, target_accel, speed, engine_speed, gb_in_speed, clutch_state, accel, brake, clutch] =
+            crate::ids(
+                r,
+                [
+                    "Cycle_TargetSpeed_mps",
+                    "Cycle_TargetAccel_mps2",
+                    "Vehicle_Speed_mps",
+                    "Engine_Speed_radps",
+                    "Gearbox_InSpeed_radps",
+                    "Clutch_State_1",
+                    "Driver_AccelPedal_pct",
+                    "Driver_BrakePedal_pct",
+                    "Driver_ClutchEngage_pct",
+                ],
+            )?;
+        self.ids = Some(Ids {
+            target,
+            target_accel,
+            speed,
+            engine_speed,
+            gb_in_speed,
+            clutch_state,
+            accel,
+            brake,
+            clutch,
+        });
+        Ok(())
+    }
+    fn step(&mut self, bus: &mut Bus, _t: f64, h: f64) {
+        let Some(id) = self.ids else { return };
+        let p = &self.p;
+        let v_ref = bus.get(id.target);
+        let a_ref = bus.get(id.target_accel);
+        let v = bus.get(id.speed);
+        let (accel, brake);
+        if v_ref <= 0.0 && a_ref <= 0.0 && v < p.stop_speed_mps {
+            self.integral = 0.0;
+            accel = 0.0;
+            brake = p.hold_brake_pct / 100.0;
+        } else {
+            let e = v_ref - v;
+            let u_free = p.kp_per_mps * e + p.kff_per_mps2 * a_ref;
+            let u = u_free + p.ki_per_m * self.integral;
+            let saturated_up = u >= 1.0 && e > 0.0;
+            let saturated_down = -u * p.brake_gain >= 1.0 && e < 0.0;
+            if !(saturated_up || saturated_down) {
+                self.integral += e * h;
+            }
+            if u >= 0.0 {
+                accel = u.min(1.0);
+                brake = 0.0;
+            } else {
+                accel = 0.0;
+                brake = (-u * p.brake_gain).min(1.0);
+            }
+        }
+        let we = bus.get(id.engine_speed);
+        let w_in = bus.get(id.gb_in_speed);
+        let ws = p.clutch_engage_start_rpm * RPM_TO_RADPS;
+        let wf = p.clutch_engage_full_rpm * RPM_TO_RADPS;
+        let locked = bus.get(id.clutch_state) >= 2.0;
+        let engage = if locked && w_in >= ws {
+            1.0
+        } else {
+            ((we - ws) / (wf - ws)).clamp(0.0, 1.0)
+        };
+        bus.set(id.accel, 100.0 * accel);
+        bus.set(id.brake, 100.0 * brake);
+        bus.set(id.clutch, 100.0 * engage);
+    }
+    fn period_s(&self) -> f64 {
+        self.period
+    }
+    fn clone_box(&self) -> Box<dyn Controller> {
+        Box::new(self.clone())
+    }
+}

@@ -1,0 +1,264 @@
+//! Engine control unit: pedal map, idle governor, speed synchronisation, brakes.
+//!
+//! # Torque request
+//! `T_pedal = map(pedal, ω)` — **indicated** torque (above motoring) from a 2-D table over
+//! accelerator pedal × engine speed (seed 004 §2.1; seed 003 App. C.1 `pedalmap_*`), limited to
+//! `[0, max_torque_nm]`. A released pedal is therefore fuel cut; the engine subtracts its
+//! friction.
+//!
+//! # Idle governor: PI with anti-windup by external reset (seed 004)
+//! `u = K_p·(ω* − ω) + I`, where the reset state `I` is a first-order filter of the torque
+//! actually applied, `I⁺ = I + (1 − e^{−h/T_i})·(T_applied − I)`, `T_i = K_p/K_i`. While the
+//! governor's output is what the engine gets this is exactly a PI controller
+//! (`I = (K_i/s)·e`); when the pedal asks for more, or the output saturates, the reset follows
+//! the applied torque and cannot wind up. The governor acts as a floor, `T = max(T_pedal, u)`,
+//! so it holds idle when the driver is off the pedal and the clutch loads the engine, and falls
+//! to fuel cut above idle. The reset starts from the torque measured at the first step
+//! (bumpless start).
+//!
+//! # Speed synchronisation
+//! During a gear change the TCU asks for the new gear's input speed; the same governor then
+//! controls the engine to that speed alone (the pedal is ignored), with the TCU's torque limit
+//! applied on re-engagement.
+//!
+//! # Brakes, exhaust brake, ignition
+//! Service brake torque `= brake pedal × max_brake_torque_nm`. The exhaust brake is requested
+//! while braking with the accelerator released (it acts under fuel cut only). Ignition is
+//! requested on; the command is a bus signal like any other, so start/stop can be driven by
+//! an override or a replacement controller.
+
+use drivelab_core::controller::{Controller, SignalDecl};
+use drivelab_core::lag::CachedLagGain;
+use drivelab_core::signal::{Bus, Registry, SignalId};
+use drivelab_core::table::{Extrapolation, Table2D};
+use drivelab_core::units::RPM_TO_RADPS;
+use drivelab_core::CoreError;
+use serde::{Deserialize, Serialize};
+
+use drivelab_models::params::check_min;
+
+/// The pedal map: requested torque over pedal × speed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PedalMapParams {
+    pub pedal_pct: Vec<f64>,
+    pub speed_rpm: Vec<f64>,
+    /// One row per pedal position, one value per speed, N·m.
+    pub torque_nm: Vec<Vec<f64>>,
+}
+
+/// ECU parameters as written in a vehicle file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EcuParams {
+    /// Rate the controller runs at, Hz (100 Hz: a typical ECU task and controller-link rate).
+    #[serde(default = "crate::default_rate_hz")]
+    pub rate_hz: f64,
+    /// Idle speed set point, rpm.
+    pub idle_speed_rpm: f64,
+    /// Governor proportional gain, N·m per rad/s.
+    pub idle_kp_nm_per_radps: f64,
+    /// Governor integral gain, N·m per rad.
+    pub idle_ki_nm_per_rad: f64,
+    /// Largest torque the ECU requests, N·m.
+    pub max_torque_nm: f64,
+    /// Service brake torque at full pedal, N·m.
+    pub max_brake_torque_nm: f64,
+    /// Brake pedal above which the exhaust brake is requested, %.
+    #[serde(default = "eb_threshold")]
+    pub exhaust_brake_pedal_pct: f64,
+    pub pedal_map: PedalMapParams,
+}
+
+fn eb_threshold() -> f64 {
+    5.0
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Ids {
+    accel: SignalId,
+    brake: SignalId,
+    engine_speed: SignalId,
+    engine_torque: SignalId,
+    sync: SignalId,
+    limit: SignalId,
+    torque_cmd: SignalId,
+    ignition: SignalId,
+    exhaust: SignalId,
+    brake_cmd: SignalId,
+}
+
+/// The runtime ECU.
+#[derive(Debug, Clone)]
+pub struct Ecu {
+    period: f64,
+    idle: f64,
+    kp: f64,
+    ti: f64,
+    max_torque: f64,
+    max_brake: f64,
+    eb_threshold: f64,
+    pedal_map: Table2D,
+    /// External-reset state of the governor, N·m.
+    reset: f64,
+    reset_gain: CachedLagGain,
+    syncing: bool,
+    started: bool,
+    ids: Option<Ids>,
+}
+
+impl EcuParams {
+    /// Validates into a runtime ECU.
+    pub fn build(&self) -> Result<Ecu, CoreError> {
+        check_min("ecu.idle_speed_rpm", self.idle_speed_rpm, 0.0, false)?;
+        check_min(
+            "ecu.idle_kp_nm_per_radps",
+            self.idle_kp_nm_per_radps,
+            0.0,
+            false,
+        )?;
+        check_min(
+            "ecu.idle_ki_nm_per_rad",
+            self.idle_ki_nm_per_rad,
+            0.0,
+            false,
+        )?;
+        check_min("ecu.max_torque_nm", self.max_torque_nm, 0.0, false)?;
+        check_min(
+            "ecu.max_brake_torque_nm",
+            self.max_brake_torque_nm,
+            0.0,
+            false,
+        )?;
+        let m = &self.pedal_map;
+        let pedal_map = Table2D::named(
+            "ecu.pedal_map",
+            ["pedal_pct", "speed_rpm"],
+            m.pedal_pct.clone(),
+            m.speed_rpm.clone(),
+            m.torque_nm.clone(),
+            Extrapolation::Clamp,
+        )?
+        .scaled(0.01, RPM_TO_RADPS, 1.0);
+        Ok(Ecu {
+            period: crate::period("ecu.rate_hz", self.rate_hz)?,
+            idle: self.idle_speed_rpm * RPM_TO_RADPS,
+            kp: self.idle_kp_nm_per_radps,
+            ti: self.idle_kp_nm_per_radps / self.idle_ki_nm_per_rad,
+            max_torque: self.max_torque_nm,
+            max_brake: self.max_brake_torque_nm,
+            eb_threshold: self.exhaust_brake_pedal_pct,
+            pedal_map,
+            reset: 0.0,
+            reset_gain: CachedLagGain::default(),
+            syncing: false,
+            started: false,
+            ids: None,
+        })
+    }
+}
+
+const WRITES: &[SignalDecl] = &[
+    (
+        "EngineCmd_Torque_Nm",
+        "indicated engine torque requested (above motoring; 0 = fuel cut)",
+    ),
+    ("EngineCmd_Ignition_bool", "ignition on"),
+    ("EngineCmd_ExhaustBrake_bool", "exhaust brake requested"),
+    (
+        "BrakesCmd_Torque_Nm",
+        "service brake torque requested at the wheels",
+    ),
+];
+
+impl Controller for Ecu {
+    fn name(&self) -> &'static str {
+        "ecu"
+    }
+    fn writes(&self) -> &'static [SignalDecl] {
+        WRITES
+    }
+    fn connect(&mut self, r: &Registry) -> Result<(), CoreError> {
+        let [accel, brake, engine_speed, engine_torque, sync, limit, torque_cmd, ignition, exhaust, brake_cmd] =
+            crate::ids(
+                r,
+                [
+                    "Driver_AccelPedal_pct",
+                    "Driver_BrakePedal_pct",
+                    "Engine_Speed_radps",
+                    "Engine_IndicatedTorque_Nm",
+                    "TcuCmd_SyncSpeed_radps",
+                    "TcuCmd_TorqueLimit_Nm",
+                    "EngineCmd_Torque_Nm",
+                    "EngineCmd_Ignition_bool",
+                    "EngineCmd_ExhaustBrake_bool",
+                    "BrakesCmd_Torque_Nm",
+                ],
+            )?;
+        self.ids = Some(Ids {
+            accel,
+            brake,
+            engine_speed,
+            engine_torque,
+            sync,
+            limit,
+            torque_cmd,
+            ignition,
+            exhaust,
+            brake_cmd,
+        });
+        Ok(())
+    }
+    fn step(&mut self, bus: &mut Bus, _t: f64, h: f64) {
+        let Some(id) = self.ids else { return };
+        let pedal = bus.get(id.accel) * 0.01;
+        let brake = bus.get(id.brake);
+        let w = bus.get(id.engine_speed);
+        let sync = bus.get(id.sync);
+        let limit = bus.get(id.limit);
+        if !self.started {
+            // Bumpless start from whatever the engine delivers at the first step.
+            self.reset = bus.get(id.engine_torque);
+            self.started = true;
+        }
+        // A shift interrupts torque: speed synchronisation starts from zero torque rather than
+        // bumplessly from the driving torque, or the free engine would flare.
+        if sync > 0.0 && !self.syncing {
+            self.reset = 0.0;
+        }
+        self.syncing = sync > 0.0;
+        let target = if sync > 0.0 { sync } else { self.idle };
+        let governor = self.kp * (target - w) + self.reset;
+        let requested = if sync > 0.0 {
+            governor
+        } else {
+            self.pedal_map
+                .eval(pedal, w)
+                .min(self.max_torque)
+                .max(governor)
+        };
+        let applied = requested.min(limit).clamp(0.0, self.max_torque);
+        // External reset: the integrator state follows the torque the engine really delivered
+        // (its measurement from the last step), so neither the engine's limits nor its turbo
+        // lag can wind the governor up.
+        let delivered = bus.get(id.engine_torque);
+        self.reset += self.reset_gain.get(h, self.ti) * (delivered - self.reset);
+        bus.set(id.torque_cmd, applied);
+        bus.set(id.ignition, 1.0);
+        bus.set(
+            id.exhaust,
+            if brake > self.eb_threshold && pedal <= 0.0 {
+                1.0
+            } else {
+                0.0
+            },
+        );
+        bus.set(id.brake_cmd, brake * 0.01 * self.max_brake);
+    }
+    fn period_s(&self) -> f64 {
+        self.period
+    }
+    fn clone_box(&self) -> Box<dyn Controller> {
+        Box::new(self.clone())
+    }
+}

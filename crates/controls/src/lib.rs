@@ -1,0 +1,39 @@
+//! # drivelab-controls
+//!
+//! The controllers of a conventional vehicle, each a [`drivelab_core::controller::Controller`]:
+//! the [`driver`] (speed tracking with the pedals, launch with the clutch), the engine
+//! [`ecu`] (pedal map, idle governor, speed synchronisation, brakes) and the AMT shift
+//! controller [`tcu`].
+//!
+//! **Key design decision:** controllers touch the plant only through the bus. Any of them can
+//! be replaced by a user's strategy or an external controller without the models noticing, and
+//! any command they write can be overridden by name.
+
+pub mod driver;
+pub mod ecu;
+pub mod tcu;
+
+use drivelab_core::signal::{Registry, SignalId};
+use drivelab_core::CoreError;
+
+/// Default controller rate, Hz.
+pub(crate) fn default_rate_hz() -> f64 {
+    100.0
+}
+
+/// Validates a controller rate and returns its period, s.
+pub(crate) fn period(field: &str, rate_hz: f64) -> Result<f64, CoreError> {
+    drivelab_models::params::check_range(field, rate_hz, 0.0, 1.0e5, true).map(|r| 1.0 / r)
+}
+
+/// Resolves a list of names to ids (set-up time only).
+pub(crate) fn ids<const N: usize>(
+    registry: &Registry,
+    names: [&str; N],
+) -> Result<[SignalId; N], CoreError> {
+    let mut out = [SignalId(0); N];
+    for (o, n) in out.iter_mut().zip(names) {
+        *o = registry.lookup(n)?;
+    }
+    Ok(out)
+}

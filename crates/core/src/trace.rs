@@ -1,0 +1,33 @@
+//! A recorded trace: named, unit-tagged columns sampled at common times (struct of vectors).
+//!
+//! The recorder in `drivelab-sim` fills it; analysis functions read it; `drivelab-io` writes it.
+//! Columns are looked up by name only after a run, never per step.
+
+/// A columnar time series.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trace {
+    /// Sample times, s.
+    pub time: Vec<f64>,
+    /// Signal names, one per column.
+    pub names: Vec<String>,
+    /// Columns of samples, each as long as `time`.
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl Trace {
+    /// The column of a signal, if it was recorded.
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| self.columns[i].as_slice())
+    }
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.time.len()
+    }
+    /// True when nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.time.is_empty()
+    }
+}

@@ -1,0 +1,54 @@
+//! Presets and drive cycles compiled into the binary, so `drivelab run` works from a bare
+//! checkout. Provenance of every file: `data/README.md`.
+
+/// (name, description, TOML text) of each preset vehicle.
+pub const PRESETS: &[(&str, &str, &str)] = &[(
+    "city-bus",
+    "conventional 14 t city bus, 6-speed AMT, 300 hp diesel (seed 003 App. C.1)",
+    include_str!("../../../data/presets/city-bus.toml"),
+)];
+
+macro_rules! cycles {
+    ($( $name:literal => $desc:literal ),* $(,)?) => {
+        /// (name, description, CSV text) of each embedded drive cycle.
+        pub const CYCLES: &[(&str, &str, &str)] = &[
+            $( ($name, $desc, include_str!(concat!("../../../data/cycles/", $name, ".csv"))), )*
+        ];
+    };
+}
+
+cycles! {
+    "manhattan_bus" => "Manhattan Bus Cycle (WVU), 1089 s, 3.3 km",
+    "ny_bus" => "New York Bus Cycle (WVU), 600 s, 1.0 km",
+    "orange_county_bus" => "Orange County Bus Cycle (WVU), 1909 s, 10.5 km",
+    "cbd14" => "Central Business District 14-peak (SAE J1376), 10 Hz, 570 s, 3.2 km",
+    "cbd_bus" => "Central Business District, bus version, 1 Hz, 574 s, 3.2 km",
+    "cbd_truck" => "Central Business District, truck version, 850 s, 3.5 km",
+    "hd_udds" => "EPA heavy-duty UDDS, 1060 s, 8.9 km",
+    "udds" => "EPA UDDS (FTP-72), 1369 s, 12.0 km",
+    "hwfet" => "EPA Highway Fuel Economy Test, 765 s, 16.5 km",
+    "us06" => "EPA US06, 600 s, 12.9 km",
+    "la92" => "LA92 unified cycle, 1435 s, 15.8 km",
+    "sc03" => "EPA SC03, 600 s, 5.8 km",
+    "nycc" => "EPA New York City Cycle, 598 s, 1.9 km",
+    "wltc_class3a" => "WLTC class 3a, 1800 s, 23.2 km",
+    "wltc_class3b" => "WLTC class 3b, 1800 s, 23.3 km",
+    "cshvr" => "City-Suburban Heavy Vehicle Route (WVU), 1780 s, 10.8 km",
+    "wvu_city" => "WVU City, 1407 s, 5.3 km",
+    "wvu_suburban" => "WVU Suburban, 1664 s, 12.0 km",
+    "wvu_interstate" => "WVU Interstate, 1639 s, 25.0 km",
+    "nyc_truck" => "New York City Truck (WVU), 1016 s, 3.4 km",
+    "ny_composite" => "New York City Composite (WVU), 1029 s, 4.0 km",
+    "bac_arterial" => "BAC Arterial (SAE J1376), 291 s, 3.2 km",
+    "bac_commuter" => "BAC Commuter (SAE J1376), 329 s, 6.4 km",
+}
+
+/// The TOML text of a preset.
+pub fn preset(name: &str) -> Option<&'static str> {
+    PRESETS.iter().find(|p| p.0 == name).map(|p| p.2)
+}
+
+/// The CSV text of an embedded cycle.
+pub fn cycle(name: &str) -> Option<&'static str> {
+    CYCLES.iter().find(|c| c.0 == name).map(|c| c.2)
+}

@@ -1,0 +1,17 @@
+//! # drivelab-io
+//!
+//! The only crate that touches files: vehicle files (TOML), drive cycles (CSV), the presets and
+//! cycles embedded in the binary, and the result files of a run.
+//!
+//! **Key design decision:** every error that leaves this crate names the file, the line or the
+//! field, the offending value and what was expected; nothing here panics on user data. Results
+//! are written to a temporary file in the target folder and renamed into place, so a reader
+//! never sees a half-written result.
+
+pub mod cycle_csv;
+pub mod embedded;
+pub mod error;
+pub mod results;
+pub mod vehicle_file;
+
+pub use error::IoError;

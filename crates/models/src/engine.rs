@@ -1,0 +1,563 @@
+//! Internal combustion engine: torque limits, turbo torque build-up, fuel, warm-up.
+//!
+//! # Torques (net, at the flywheel; positive drives)
+//! * Full-load curve `T_max(ω)` — the most net torque the engine delivers.
+//! * Friction (motoring, drag) curve `T_fr(ω) ≥ 0` — net torque with fuel cut is `−T_fr(ω)`.
+//! * Exhaust-brake curve `T_eb(ω) ≥ 0` — extra drag when the exhaust brake is on, fuel cut only.
+//! * The ECU requests **indicated** torque `T_ind ≥ 0` — the torque the fuel adds above
+//!   motoring (seed 004: the pedal map gives indicated torque; `T_net = T_ind − T_fr − T_eb`,
+//!   seed 004 eq. 1). So a zero request is fuel cut, and the net request is
+//!   `T_req = T_ind − T_fr`, limited to `[−T_fr, T_max]`.
+//!
+//! # Torque build-up (seed 003 eq. 6.21)
+//! The request is split into a direct feed-through part `T_inst = min(T_req, T_ins(ω))`,
+//! delivered at once, and a dynamic part `T_dyn,req = T_req − T_inst ≥ 0` that follows a
+//! first-order lag with the speed-dependent time constant `τ₂(ω)` (turbo spool-up):
+//! `T_dyn⁺ = T_dyn + (1 − e^{−h/τ₂})·(T_dyn,req − T_dyn)` (exact update, held input). The
+//! gain is tabulated once per step size at the points of the `τ₂` axis and interpolated over
+//! speed, which keeps `exp` out of the step; for a constant `τ₂` it is the exact solution.
+//! **Decision:** the lag acts on build-up only. A diesel cuts torque by cutting fuel, within one
+//! injection, so a falling request takes effect at once (`T_dyn = T_dyn,req`) — seed 003 writes
+//! one symmetric lag, which would make the engine keep pushing for seconds after the driver
+//! lifts off; we keep its build-up behaviour and make the drop physical.
+//! The delivered torque is `T = min(T_inst + T_dyn, T_max(ω))`, minus `T_eb` when braking.
+//!
+//! # Fuel
+//! `ṁ_f = map(ω, T)` over speed × net torque, in g/h in the file (VECTO's convention), with
+//! `ṁ_f = 0` under fuel cut (`T ≤ −T_fr`) and never negative. CO2 follows from the fuel's
+//! carbon factor in the analysis.
+//!
+//! # Warm-up (seed 003 eq. 6.22, corrected)
+//! `ϑ⁺ = ϑ + (1 − e^{−h/τ_heat})·(ϑ_target − ϑ)` with `ϑ_target = ϑ_nom` while running and
+//! `ϑ_surr` when off. Seed 003 writes the target as `e_on·ϑ_nom + ϑ_surr`, which would settle at
+//! the *sum* of both temperatures (≈ 120 °C + 273 K offsets); the intent — warming from ambient
+//! to the nominal temperature — is what is implemented.
+//!
+//! # Start, stop, stall
+//! With ignition on and the engine stopped, the starter applies `T_starter` until the engine
+//! passes `start_speed_rpm`, then it fires. Ignition off or a speed below `stall_speed_rpm`
+//! stops it (fuel off, only friction remains).
+
+use drivelab_core::lag::{lag_gain, CachedLagGain};
+use drivelab_core::table::{Extrapolation, Table1D, Table2D};
+use drivelab_core::units::RPM_TO_RADPS;
+use drivelab_core::CoreError;
+use serde::{Deserialize, Serialize};
+
+use crate::params::{check_min, SpeedTorqueCurve};
+
+/// Turbo torque build-up data (seed 003 App. C `w_boost`, `t_boost`, `w_instor`, `ins_torque`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TorqueBuildUpParams {
+    /// Speed axis of the time constant, rpm.
+    pub speed_rpm: Vec<f64>,
+    /// Time constant of the dynamic part at each speed, s.
+    pub time_constant_s: Vec<f64>,
+    /// Speed axis of the instant torque, rpm.
+    pub instant_speed_rpm: Vec<f64>,
+    /// Torque available without delay at each speed, N·m.
+    pub instant_torque_nm: Vec<f64>,
+}
+
+/// Fuel map over speed × net torque.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FuelMapParams {
+    pub speed_rpm: Vec<f64>,
+    pub torque_nm: Vec<f64>,
+    /// One row per speed, one value per torque, g/h.
+    pub fuel_g_per_h: Vec<Vec<f64>>,
+}
+
+/// Warm-up model parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThermalParams {
+    /// Heat-up time constant, s.
+    pub time_constant_s: f64,
+    /// Normal operating temperature, K.
+    pub nominal_temp_k: f64,
+    /// Surrounding temperature, K.
+    pub ambient_temp_k: f64,
+    /// Temperature at the start of a run, K (nominal: a hot start).
+    pub initial_temp_k: f64,
+}
+
+/// Engine parameters as written in a vehicle file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EngineParams {
+    /// Rotating inertia of crank, flywheel and clutch primary, kg·m².
+    pub inertia_kgm2: f64,
+    /// Idle speed the ECU governs to, rpm.
+    pub idle_speed_rpm: f64,
+    /// Below this speed a running engine stalls, rpm.
+    #[serde(default = "default_stall_rpm")]
+    pub stall_speed_rpm: f64,
+    /// The starter releases and the engine fires above this speed, rpm.
+    #[serde(default = "default_start_rpm")]
+    pub start_speed_rpm: f64,
+    /// Starter torque while cranking, N·m.
+    #[serde(default = "default_starter_nm")]
+    pub starter_torque_nm: f64,
+    pub full_load: SpeedTorqueCurve,
+    pub friction: SpeedTorqueCurve,
+    pub exhaust_brake: SpeedTorqueCurve,
+    pub torque_build_up: TorqueBuildUpParams,
+    pub fuel_map: FuelMapParams,
+    pub thermal: ThermalParams,
+}
+
+fn default_stall_rpm() -> f64 {
+    250.0
+}
+fn default_start_rpm() -> f64 {
+    400.0
+}
+fn default_starter_nm() -> f64 {
+    300.0
+}
+
+/// Commands to the engine for one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EngineCmd {
+    /// Requested indicated torque (above motoring), N·m; 0 is fuel cut.
+    pub torque_nm: f64,
+    /// Ignition on.
+    pub ignition: bool,
+    /// Exhaust brake requested (acts under fuel cut only).
+    pub exhaust_brake: bool,
+}
+
+/// What the engine delivers over one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EngineOut {
+    /// Net torque at the flywheel, N·m.
+    pub torque_nm: f64,
+    /// Indicated torque delivered (net + friction, before the exhaust brake), N·m.
+    pub indicated_nm: f64,
+    /// Fuel mass flow, kg/s.
+    pub fuel_kgps: f64,
+    /// Full-load torque at this speed, N·m.
+    pub max_torque_nm: f64,
+    /// Motoring friction at this speed, N·m (≥ 0).
+    pub friction_nm: f64,
+}
+
+/// The integrated state of the engine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngineState {
+    /// Dynamic (turbo-lagged) torque part, N·m.
+    pub dyn_torque_nm: f64,
+    /// Engine temperature, K.
+    pub temp_k: f64,
+    /// Firing.
+    pub running: bool,
+}
+
+/// The runtime engine model.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    pub inertia_kgm2: f64,
+    pub idle_speed_radps: f64,
+    stall_speed: f64,
+    start_speed: f64,
+    starter_torque: f64,
+    full_load: Table1D,
+    friction: Table1D,
+    exhaust_brake: Table1D,
+    tau: Table1D,
+    instant: Table1D,
+    /// Fuel map over (rad/s, N·m) in kg/s.
+    fuel: Table2D,
+    thermal: ThermalParams,
+    thermal_gain: CachedLagGain,
+    /// `1 − e^{−h/τ₂}` at each point of the time-constant axis, for the step `h` it was built
+    /// for (rebuilt if the step changes); interpolated over speed like `τ₂` itself.
+    tau_gain: (f64, Table1D),
+    pub state: EngineState,
+}
+
+impl EngineParams {
+    /// Validates the parameters into a runtime engine (running, at the initial temperature).
+    pub fn build(&self) -> Result<Engine, CoreError> {
+        check_min("engine.inertia_kgm2", self.inertia_kgm2, 0.0, false)?;
+        check_min("engine.idle_speed_rpm", self.idle_speed_rpm, 0.0, false)?;
+        check_min("engine.stall_speed_rpm", self.stall_speed_rpm, 0.0, true)?;
+        check_min(
+            "engine.starter_torque_nm",
+            self.starter_torque_nm,
+            0.0,
+            true,
+        )?;
+        if self.stall_speed_rpm >= self.idle_speed_rpm {
+            return Err(CoreError::param(
+                "engine.stall_speed_rpm",
+                self.stall_speed_rpm,
+                format!("below idle_speed_rpm ({})", self.idle_speed_rpm),
+            ));
+        }
+        let full_load = self.full_load.build("engine.full_load")?;
+        let friction = self.friction.build("engine.friction")?;
+        let exhaust_brake = self.exhaust_brake.build("engine.exhaust_brake")?;
+        for (name, t) in [
+            ("engine.friction.torque_nm", &friction),
+            ("engine.exhaust_brake.torque_nm", &exhaust_brake),
+        ] {
+            if let Some((i, v)) = t.ys().iter().enumerate().find(|(_, v)| **v < 0.0) {
+                return Err(CoreError::param(
+                    format!("{name}[{i}]"),
+                    v,
+                    "a drag torque ≥ 0 (drivelab subtracts it)",
+                ));
+            }
+        }
+        let b = &self.torque_build_up;
+        let tau = Table1D::named(
+            "engine.torque_build_up",
+            "speed_rpm",
+            b.speed_rpm.clone(),
+            "time_constant_s",
+            b.time_constant_s.clone(),
+            Extrapolation::Clamp,
+        )?
+        .scale_axis(RPM_TO_RADPS);
+        if let Some((i, v)) = tau.ys().iter().enumerate().find(|(_, v)| **v < 0.0) {
+            return Err(CoreError::param(
+                format!("engine.torque_build_up.time_constant_s[{i}]"),
+                v,
+                "a time constant ≥ 0 s",
+            ));
+        }
+        let instant = Table1D::named(
+            "engine.torque_build_up",
+            "instant_speed_rpm",
+            b.instant_speed_rpm.clone(),
+            "instant_torque_nm",
+            b.instant_torque_nm.clone(),
+            Extrapolation::Clamp,
+        )?
+        .scale_axis(RPM_TO_RADPS);
+        let f = &self.fuel_map;
+        for (i, row) in f.fuel_g_per_h.iter().enumerate() {
+            if let Some((j, v)) = row.iter().enumerate().find(|(_, v)| **v < 0.0) {
+                return Err(CoreError::param(
+                    format!("engine.fuel_map.fuel_g_per_h[{i}][{j}]"),
+                    v,
+                    "a fuel flow ≥ 0 g/h",
+                ));
+            }
+        }
+        let fuel = Table2D::named(
+            "engine.fuel_map",
+            ["speed_rpm", "torque_nm"],
+            f.speed_rpm.clone(),
+            f.torque_nm.clone(),
+            f.fuel_g_per_h.clone(),
+            Extrapolation::Clamp,
+        )?
+        .scaled(RPM_TO_RADPS, 1.0, 1e-3 / 3600.0);
+        // The map must cover the full-load curve, or fuel would be read from a clamped edge.
+        let fmax = *f.torque_nm.last().unwrap_or(&0.0);
+        if let Some((i, t)) = self
+            .full_load
+            .torque_nm
+            .iter()
+            .enumerate()
+            .find(|(_, t)| **t > fmax + 1e-9)
+        {
+            return Err(CoreError::param(
+                format!("engine.full_load.torque_nm[{i}]"),
+                t,
+                format!("at most the fuel map's highest torque ({fmax} N·m): the fuel map must cover the full-load curve"),
+            ));
+        }
+        let th = &self.thermal;
+        check_min(
+            "engine.thermal.time_constant_s",
+            th.time_constant_s,
+            0.0,
+            true,
+        )?;
+        for (n, v) in [
+            ("nominal_temp_k", th.nominal_temp_k),
+            ("ambient_temp_k", th.ambient_temp_k),
+            ("initial_temp_k", th.initial_temp_k),
+        ] {
+            check_min(&format!("engine.thermal.{n}"), v, 0.0, false)?;
+        }
+        Ok(Engine {
+            inertia_kgm2: self.inertia_kgm2,
+            idle_speed_radps: self.idle_speed_rpm * RPM_TO_RADPS,
+            stall_speed: self.stall_speed_rpm * RPM_TO_RADPS,
+            start_speed: self.start_speed_rpm * RPM_TO_RADPS,
+            starter_torque: self.starter_torque_nm,
+            full_load,
+            friction,
+            exhaust_brake,
+            tau: tau.clone(),
+            instant,
+            fuel,
+            thermal: th.clone(),
+            thermal_gain: CachedLagGain::default(),
+            tau_gain: (f64::NAN, tau.clone()),
+            state: EngineState {
+                dyn_torque_nm: 0.0,
+                temp_k: th.initial_temp_k,
+                running: true,
+            },
+        })
+    }
+}
+
+impl Engine {
+    /// Full-load net torque at `w` rad/s.
+    #[inline]
+    pub fn max_torque(&self, w: f64) -> f64 {
+        self.full_load.eval(w)
+    }
+    /// Motoring friction at `w` rad/s (≥ 0).
+    #[inline]
+    pub fn friction(&self, w: f64) -> f64 {
+        self.friction.eval(w)
+    }
+    /// Fuel flow at a fuelled operating point, kg/s.
+    #[inline]
+    pub fn fuel_rate(&self, w: f64, torque_nm: f64) -> f64 {
+        self.fuel.eval(w, torque_nm).max(0.0)
+    }
+    /// The full-load curve (speed axis in rad/s).
+    pub fn full_load_curve(&self) -> &Table1D {
+        &self.full_load
+    }
+
+    /// Advances the engine over a step of `h` at speed `w` (rad/s, start of step).
+    pub fn step(&mut self, cmd: &EngineCmd, w: f64, h: f64) -> EngineOut {
+        let fr = self.friction.eval(w);
+        let tmax = self.full_load.eval(w);
+        let st = &mut self.state;
+        // Start / stop / stall.
+        if !cmd.ignition {
+            st.running = false;
+        } else if !st.running && w >= self.start_speed {
+            st.running = true;
+        } else if st.running && w < self.stall_speed {
+            st.running = false;
+        }
+        let target = if st.running {
+            self.thermal.nominal_temp_k
+        } else {
+            self.thermal.ambient_temp_k
+        };
+        if st.temp_k != target {
+            st.temp_k +=
+                self.thermal_gain.get(h, self.thermal.time_constant_s) * (target - st.temp_k);
+        }
+        if !st.running {
+            st.dyn_torque_nm = 0.0;
+            let starter = if cmd.ignition {
+                self.starter_torque
+            } else {
+                0.0
+            };
+            return EngineOut {
+                torque_nm: starter - fr,
+                indicated_nm: 0.0,
+                fuel_kgps: 0.0,
+                max_torque_nm: tmax,
+                friction_nm: fr,
+            };
+        }
+        let req = (cmd.torque_nm - fr).clamp(-fr, tmax.max(-fr));
+        let inst_max = self.instant.eval(w);
+        let inst = req.min(inst_max);
+        let dyn_req = req - inst;
+        st.dyn_torque_nm = if dyn_req > st.dyn_torque_nm {
+            if self.tau_gain.0 != h {
+                let gains = self.tau.ys().iter().map(|&tau| lag_gain(h, tau)).collect();
+                self.tau_gain = (
+                    h,
+                    Table1D::new(
+                        "engine.torque_build_up",
+                        self.tau.xs().to_vec(),
+                        gains,
+                        Extrapolation::Clamp,
+                    )
+                    .unwrap_or_else(|_| Table1D::constant(1.0)),
+                );
+            }
+            st.dyn_torque_nm + self.tau_gain.1.eval(w) * (dyn_req - st.dyn_torque_nm)
+        } else {
+            dyn_req
+        };
+        let t = (inst + st.dyn_torque_nm).min(tmax);
+        let fuelled = t > -fr + 1e-9;
+        let fuel = if fuelled { self.fuel_rate(w, t) } else { 0.0 };
+        let eb = if cmd.exhaust_brake && !fuelled {
+            self.exhaust_brake.eval(w)
+        } else {
+            0.0
+        };
+        EngineOut {
+            torque_nm: t - eb,
+            indicated_nm: t + fr,
+            fuel_kgps: fuel,
+            max_torque_nm: tmax,
+            friction_nm: fr,
+        }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    pub fn test_engine() -> EngineParams {
+        EngineParams {
+            inertia_kgm2: 2.0,
+            idle_speed_rpm: 600.0,
+            stall_speed_rpm: 250.0,
+            start_speed_rpm: 400.0,
+            starter_torque_nm: 300.0,
+            full_load: SpeedTorqueCurve {
+                speed_rpm: vec![600.0, 1200.0, 2400.0],
+                torque_nm: vec![600.0, 1000.0, 800.0],
+            },
+            friction: SpeedTorqueCurve {
+                speed_rpm: vec![0.0, 2400.0],
+                torque_nm: vec![0.0, 120.0],
+            },
+            exhaust_brake: SpeedTorqueCurve {
+                speed_rpm: vec![0.0, 2400.0],
+                torque_nm: vec![0.0, 200.0],
+            },
+            torque_build_up: TorqueBuildUpParams {
+                speed_rpm: vec![0.0, 3000.0],
+                time_constant_s: vec![0.5, 0.5],
+                instant_speed_rpm: vec![0.0, 3000.0],
+                instant_torque_nm: vec![300.0, 300.0],
+            },
+            fuel_map: FuelMapParams {
+                speed_rpm: vec![0.0, 3000.0],
+                torque_nm: vec![-200.0, 0.0, 1200.0],
+                fuel_g_per_h: vec![vec![0.0, 1000.0, 30000.0], vec![0.0, 5000.0, 60000.0]],
+            },
+            thermal: ThermalParams {
+                time_constant_s: 50.0,
+                nominal_temp_k: 368.0,
+                ambient_temp_k: 298.0,
+                initial_temp_k: 298.0,
+            },
+        }
+    }
+
+    /// A step in request above the instant torque: instant part at once, the rest as the exact
+    /// first-order response `T(t) = T_inst + (T_req − T_inst)(1 − e^{−t/τ})`.
+    #[test]
+    fn torque_build_up_is_instant_part_plus_exact_lag() {
+        let mut e = test_engine().build().unwrap();
+        let w = 1200.0 * RPM_TO_RADPS;
+        // Friction at 1200 rpm is 60 N·m: an indicated request of 960 is 900 net.
+        let cmd = EngineCmd {
+            torque_nm: 960.0,
+            ignition: true,
+            exhaust_brake: false,
+        };
+        let h = 1e-3;
+        for k in 1..=2000 {
+            let out = e.step(&cmd, w, h);
+            let t = k as f64 * h;
+            let exact = 300.0 + 600.0 * (1.0 - (-t / 0.5f64).exp());
+            assert!(
+                (out.torque_nm - exact).abs() < 1e-9,
+                "t={t}: {} vs {exact}",
+                out.torque_nm
+            );
+        }
+        // Lifting off takes effect at once.
+        let out = e.step(
+            &EngineCmd {
+                torque_nm: 160.0,
+                ..cmd
+            },
+            w,
+            h,
+        );
+        assert!((out.torque_nm - 100.0).abs() < 1e-12);
+        assert!((out.indicated_nm - 160.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn request_is_limited_to_full_load_and_motoring() {
+        let mut e = test_engine().build().unwrap();
+        let w = 600.0 * RPM_TO_RADPS;
+        let cmd = EngineCmd {
+            torque_nm: 5000.0,
+            ignition: true,
+            exhaust_brake: false,
+        };
+        let mut out = EngineOut::default();
+        for _ in 0..20_000 {
+            out = e.step(&cmd, w, 1e-3);
+        }
+        assert!((out.torque_nm - 600.0).abs() < 1e-6);
+        let out = e.step(
+            &EngineCmd {
+                torque_nm: 0.0,
+                exhaust_brake: true,
+                ..cmd
+            },
+            w,
+            1e-3,
+        );
+        assert!(
+            (out.torque_nm + 30.0 + 50.0).abs() < 1e-9,
+            "friction 30 + exhaust 50: {}",
+            out.torque_nm
+        );
+        assert_eq!(out.fuel_kgps, 0.0, "fuel cut under motoring");
+    }
+
+    #[test]
+    fn warm_up_follows_first_order_to_nominal_not_the_sum() {
+        let mut e = test_engine().build().unwrap();
+        let cmd = EngineCmd {
+            torque_nm: 0.0,
+            ignition: true,
+            exhaust_brake: false,
+        };
+        for _ in 0..50_000 {
+            e.step(&cmd, 100.0, 1e-3);
+        }
+        let exact = 368.0 - 70.0 * (-1.0f64).exp();
+        assert!((e.state.temp_k - exact).abs() < 1e-6, "{}", e.state.temp_k);
+    }
+
+    #[test]
+    fn stalls_below_stall_speed_and_restarts_with_the_starter() {
+        let mut e = test_engine().build().unwrap();
+        let cmd = EngineCmd {
+            torque_nm: 0.0,
+            ignition: true,
+            exhaust_brake: false,
+        };
+        e.step(&cmd, 10.0, 1e-3);
+        assert!(!e.state.running);
+        let out = e.step(&cmd, 10.0, 1e-3);
+        assert!(out.torque_nm > 250.0, "starter cranks");
+        e.step(&cmd, 450.0 * RPM_TO_RADPS, 1e-3);
+        assert!(e.state.running);
+    }
+
+    #[test]
+    fn rejects_a_fuel_map_that_does_not_cover_full_load() {
+        let mut p = test_engine();
+        p.fuel_map.torque_nm = vec![-200.0, 0.0, 900.0];
+        let e = p.build().unwrap_err().to_string();
+        assert!(
+            e.contains("engine.full_load.torque_nm[1]") && e.contains("cover"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,67 @@
+//! Final drive (differential): a fixed ratio with an efficiency (seed 003 eq. 6.1).
+//!
+//! `T_axle = η_fd·i_fd·T_prop` with power flowing forwards, `ω_prop = i_fd·ω_wheel`. In the
+//! driveline it is lumped with the engaged gear into one rigid coupling of ratio `i_g·i_fd` and
+//! efficiency `η_g·η_fd`; the assembler splits the coupling's loss back between the two in
+//! proportion to `ln η` (exact: the product of efficiencies loses `1 − η_gη_fd`).
+
+use drivelab_core::CoreError;
+use serde::{Deserialize, Serialize};
+
+use crate::params::{check_min, check_range};
+
+/// Final drive parameters as written in a vehicle file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FinalDriveParams {
+    /// Ratio (propeller-shaft speed / wheel speed).
+    pub ratio: f64,
+    /// Efficiency in (0, 1].
+    pub efficiency: f64,
+}
+
+/// The runtime final drive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FinalDrive {
+    pub ratio: f64,
+    pub efficiency: f64,
+}
+
+impl FinalDriveParams {
+    /// Validates into a runtime final drive.
+    pub fn build(&self) -> Result<FinalDrive, CoreError> {
+        check_min("final_drive.ratio", self.ratio, 0.0, false)?;
+        check_range("final_drive.efficiency", self.efficiency, 0.0, 1.0, true)?;
+        Ok(FinalDrive {
+            ratio: self.ratio,
+            efficiency: self.efficiency,
+        })
+    }
+}
+
+/// Splits the loss of a lumped coupling of efficiencies `eta_a·eta_b` between its parts.
+#[inline]
+pub fn split_loss(loss: f64, eta_a: f64, eta_b: f64) -> (f64, f64) {
+    let la = eta_a.ln();
+    let lb = eta_b.ln();
+    let total = la + lb;
+    if total == 0.0 {
+        (0.0, 0.0)
+    } else {
+        let a = loss * la / total;
+        (a, loss - a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loss_split_sums_and_orders() {
+        let (a, b) = split_loss(10.0, 0.97, 0.95);
+        assert!((a + b - 10.0).abs() < 1e-12);
+        assert!(b > a, "the less efficient part loses more");
+        assert_eq!(split_loss(5.0, 1.0, 1.0), (0.0, 0.0));
+    }
+}

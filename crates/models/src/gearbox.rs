@@ -1,0 +1,239 @@
+//! Stepped gearbox with neutral and up to 16 gears (seed 003 §6.4.6).
+//!
+//! Per gear `g`: ratio `i_g` (input speed / output speed), efficiency `η_g`, and the inertia
+//! of the gear set referred to the input shaft. Torque and speed (eqs 6.18–6.19):
+//! `T_out = η_g·i_g·T_in` (power flowing forwards), `ω_in = i_g·ω_out`; inertia reflected to the
+//! output grows with `i_g²` (eq. 6.20) — the driveline solver applies these through its rigid
+//! gear coupling, so this module holds the data and the shift actuator.
+//!
+//! # Shift actuator (torque interruption)
+//! A new gear command puts the box in neutral at once (no torque passes) and engages the
+//! target gear `shift_time_s` later. Engagement is a synchroniser event handled by the solver
+//! as a plastic impact (momentum kept, the energy loss charged to the gearbox). Gear `0` is
+//! neutral. What gear to choose, and when, is the shift controller's business
+//! (`drivelab-controls::tcu`), not this module's.
+
+use drivelab_core::CoreError;
+use serde::{Deserialize, Serialize};
+
+use crate::params::{check_min, check_range};
+
+/// Most forward gears.
+pub const MAX_GEARS: usize = 16;
+
+/// Gearbox parameters as written in a vehicle file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GearboxParams {
+    /// Ratio of each forward gear, 1st first (input speed / output speed).
+    pub ratios: Vec<f64>,
+    /// Efficiency of each gear, in (0, 1].
+    pub efficiencies: Vec<f64>,
+    /// Inertia of each gear set referred to the input shaft, kg·m².
+    pub inertias_kgm2: Vec<f64>,
+    /// Time in neutral for a gear change, s.
+    pub shift_time_s: f64,
+}
+
+/// The runtime gearbox: data and the shift actuator state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gearbox {
+    ratios: Vec<f64>,
+    efficiencies: Vec<f64>,
+    inertias: Vec<f64>,
+    shift_time: f64,
+    /// Engaged gear (0 = neutral).
+    gear: usize,
+    /// Gear being shifted to, if a shift is under way.
+    target: Option<usize>,
+    timer: f64,
+}
+
+impl GearboxParams {
+    /// Validates into a runtime gearbox, in neutral.
+    pub fn build(&self) -> Result<Gearbox, CoreError> {
+        let n = self.ratios.len();
+        if n == 0 || n > MAX_GEARS {
+            return Err(CoreError::param(
+                "gearbox.ratios",
+                format!("{} gears", n),
+                format!("1 to {MAX_GEARS} gears"),
+            ));
+        }
+        for (name, len) in [
+            ("gearbox.efficiencies", self.efficiencies.len()),
+            ("gearbox.inertias_kgm2", self.inertias_kgm2.len()),
+        ] {
+            if len != n {
+                return Err(CoreError::param(
+                    name,
+                    format!("{len} values"),
+                    format!("{n} values, one per gear as in gearbox.ratios"),
+                ));
+            }
+        }
+        for g in 0..n {
+            check_min(&format!("gearbox.ratios[{g}]"), self.ratios[g], 0.0, false)?;
+            check_range(
+                &format!("gearbox.efficiencies[{g}]"),
+                self.efficiencies[g],
+                0.0,
+                1.0,
+                true,
+            )?;
+            check_min(
+                &format!("gearbox.inertias_kgm2[{g}]"),
+                self.inertias_kgm2[g],
+                0.0,
+                true,
+            )?;
+        }
+        check_min("gearbox.shift_time_s", self.shift_time_s, 0.0, true)?;
+        Ok(Gearbox {
+            ratios: self.ratios.clone(),
+            efficiencies: self.efficiencies.clone(),
+            inertias: self.inertias_kgm2.clone(),
+            shift_time: self.shift_time_s,
+            gear: 0,
+            target: None,
+            timer: 0.0,
+        })
+    }
+}
+
+impl Gearbox {
+    /// Number of forward gears.
+    pub fn gears(&self) -> usize {
+        self.ratios.len()
+    }
+    /// Engaged gear, 0 in neutral.
+    #[inline]
+    pub fn gear(&self) -> usize {
+        self.gear
+    }
+    /// Whether a shift is under way.
+    #[inline]
+    pub fn shifting(&self) -> bool {
+        self.target.is_some()
+    }
+    /// Ratio of gear `g ≥ 1`.
+    #[inline]
+    pub fn ratio(&self, g: usize) -> f64 {
+        self.ratios[g - 1]
+    }
+    /// Efficiency of gear `g ≥ 1`.
+    #[inline]
+    pub fn efficiency(&self, g: usize) -> f64 {
+        self.efficiencies[g - 1]
+    }
+    /// Input-referred inertia of gear `g` (0 in neutral: the input shaft alone).
+    #[inline]
+    pub fn inertia(&self, g: usize) -> f64 {
+        if g == 0 {
+            0.0
+        } else {
+            self.inertias[g - 1]
+        }
+    }
+    /// Largest input-referred gear inertia (used for the input body when in neutral).
+    pub fn max_inertia(&self) -> f64 {
+        self.inertias.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Puts the box in gear `g` at once (initial conditions).
+    pub fn set_gear(&mut self, g: usize) {
+        self.gear = g.min(self.gears());
+        self.target = None;
+    }
+
+    /// Applies the gear command and advances the actuator. Returns `Some(g)` on the step gear
+    /// `g ≥ 1` engages (the synchroniser event). Commands beyond the top gear are held at the
+    /// top gear (the controller is told by `gears()`).
+    pub fn step(&mut self, cmd: usize, h: f64) -> Option<usize> {
+        let cmd = cmd.min(self.gears());
+        match self.target {
+            None if cmd != self.gear => {
+                self.gear = 0;
+                if cmd == 0 {
+                    return None;
+                }
+                self.target = Some(cmd);
+                self.timer = 0.0;
+            }
+            Some(t) if t != cmd => {
+                // Re-targeted mid-shift: neutral already, keep counting.
+                self.target = if cmd == 0 { None } else { Some(cmd) };
+            }
+            _ => {}
+        }
+        if let Some(t) = self.target {
+            self.timer += h;
+            if self.timer + 1e-12 >= self.shift_time {
+                self.gear = t;
+                self.target = None;
+                return Some(t);
+            }
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gb() -> Gearbox {
+        GearboxParams {
+            ratios: vec![3.4, 2.6, 1.0],
+            efficiencies: vec![0.97, 0.97, 0.98],
+            inertias_kgm2: vec![0.05; 3],
+            shift_time_s: 0.5,
+        }
+        .build()
+        .unwrap()
+    }
+
+    #[test]
+    fn a_shift_interrupts_torque_for_the_shift_time() {
+        let mut g = gb();
+        g.set_gear(1);
+        let h = 1e-3;
+        let mut neutral_steps = 0;
+        let mut engaged = None;
+        for _ in 0..1000 {
+            if let Some(e) = g.step(2, h) {
+                engaged = Some(e);
+                break;
+            }
+            assert_eq!(g.gear(), 0);
+            neutral_steps += 1;
+        }
+        assert_eq!(engaged, Some(2));
+        assert_eq!(
+            neutral_steps, 499,
+            "0.5 s of neutral at 1 ms, engaged on the 500th step"
+        );
+        assert_eq!(g.gear(), 2);
+    }
+
+    #[test]
+    fn validates_lengths_and_ranges() {
+        let mut p = GearboxParams {
+            ratios: vec![3.4, 2.6],
+            efficiencies: vec![0.97],
+            inertias_kgm2: vec![0.05; 2],
+            shift_time_s: 0.5,
+        };
+        assert!(p
+            .build()
+            .unwrap_err()
+            .to_string()
+            .contains("gearbox.efficiencies"));
+        p.efficiencies = vec![0.97, 1.2];
+        assert!(p
+            .build()
+            .unwrap_err()
+            .to_string()
+            .contains("gearbox.efficiencies[1]"));
+    }
+}

@@ -1,0 +1,67 @@
+//! Shared validation helpers for parameter sets and the curve/map shapes used in files.
+//!
+//! A curve in a vehicle file is a table of two equally long arrays whose key names carry
+//! the units (`speed_rpm`, `torque_nm`); a map adds a second axis and a row per first-axis
+//! point. Validation errors name the full field path (`engine.full_load.speed_rpm`).
+
+use drivelab_core::table::{Extrapolation, Table1D};
+use drivelab_core::CoreError;
+use serde::{Deserialize, Serialize};
+
+/// Checks `lo < v` (or `lo <= v` when `inclusive`) and finiteness.
+pub fn check_min(field: &str, v: f64, lo: f64, inclusive: bool) -> Result<f64, CoreError> {
+    let ok = v.is_finite() && if inclusive { v >= lo } else { v > lo };
+    if ok {
+        Ok(v)
+    } else {
+        Err(CoreError::param(
+            field,
+            v,
+            format!("a finite number {} {lo}", if inclusive { "≥" } else { ">" }),
+        ))
+    }
+}
+
+/// Checks `lo ≤ v ≤ hi` (with `lo < v` when `open_low`).
+pub fn check_range(
+    field: &str,
+    v: f64,
+    lo: f64,
+    hi: f64,
+    open_low: bool,
+) -> Result<f64, CoreError> {
+    let ok = v.is_finite() && v <= hi && if open_low { v > lo } else { v >= lo };
+    if ok {
+        Ok(v)
+    } else {
+        let l = if open_low { "(" } else { "[" };
+        Err(CoreError::param(
+            field,
+            v,
+            format!("a number in {l}{lo}, {hi}]"),
+        ))
+    }
+}
+
+/// A torque curve over engine speed (`speed_rpm`, `torque_nm`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedTorqueCurve {
+    pub speed_rpm: Vec<f64>,
+    pub torque_nm: Vec<f64>,
+}
+
+impl SpeedTorqueCurve {
+    /// Builds a table over rad/s, clamped at the ends.
+    pub fn build(&self, what: &str) -> Result<Table1D, CoreError> {
+        Ok(Table1D::named(
+            what,
+            "speed_rpm",
+            self.speed_rpm.clone(),
+            "torque_nm",
+            self.torque_nm.clone(),
+            Extrapolation::Clamp,
+        )?
+        .scale_axis(drivelab_core::units::RPM_TO_RADPS))
+    }
+}

@@ -1,0 +1,39 @@
+//! Wheels: rolling radius and rotating inertia (seed 003 eq. 6.2).
+//!
+//! `F_drive = (T_axle − T_brake)/r`; the vehicle's translational mass is reflected onto the
+//! wheel shaft as `m·r²` and added to the wheels' own inertia, so the wheel body of the driveline
+//! carries the whole vehicle. No tyre slip (seed 004: "slipping of the wheels is neglected").
+
+use drivelab_core::CoreError;
+use serde::{Deserialize, Serialize};
+
+use crate::params::check_min;
+
+/// Wheel parameters as written in a vehicle file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheelParams {
+    /// Dynamic rolling radius, m.
+    pub radius_m: f64,
+    /// Rotating inertia of all wheels, hubs and axle shafts together, kg·m².
+    pub inertia_kgm2: f64,
+}
+
+/// The runtime wheel set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wheel {
+    pub radius_m: f64,
+    pub inertia_kgm2: f64,
+}
+
+impl WheelParams {
+    /// Validates into a runtime wheel set.
+    pub fn build(&self) -> Result<Wheel, CoreError> {
+        check_min("wheels.radius_m", self.radius_m, 0.0, false)?;
+        check_min("wheels.inertia_kgm2", self.inertia_kgm2, 0.0, true)?;
+        Ok(Wheel {
+            radius_m: self.radius_m,
+            inertia_kgm2: self.inertia_kgm2,
+        })
+    }
+}

@@ -1,0 +1,87 @@
+//! The recorder: samples chosen bus signals every `n` steps into a columnar [`Trace`].
+//!
+//! Columns are pre-allocated for the whole run, so recording never allocates in the loop; the
+//! final state is always recorded, so cumulative meters end exactly where the run ended.
+
+use drivelab_core::signal::{Bus, Registry, SignalId};
+use drivelab_core::trace::Trace;
+
+/// Samples signals into a trace.
+#[derive(Debug, Clone)]
+pub struct Recorder {
+    ids: Vec<SignalId>,
+    every: u64,
+    /// Steps until the next sample on the grid (a countdown: no division per step).
+    countdown: u64,
+    trace: Trace,
+    last_step: Option<u64>,
+}
+
+impl Recorder {
+    /// Records `ids` every `every` steps; reserves room for `expected_samples`.
+    pub fn new(
+        registry: &Registry,
+        ids: Vec<SignalId>,
+        every: u64,
+        expected_samples: usize,
+    ) -> Self {
+        let names = ids
+            .iter()
+            .map(|id| registry.spec(*id).name.clone())
+            .collect();
+        let columns = ids
+            .iter()
+            .map(|_| Vec::with_capacity(expected_samples))
+            .collect();
+        Self {
+            ids,
+            every: every.max(1),
+            countdown: 0,
+            trace: Trace {
+                time: Vec::with_capacity(expected_samples),
+                names,
+                columns,
+            },
+            last_step: None,
+        }
+    }
+
+    /// Samples if `step` is on the recording grid (or `force`).
+    #[inline]
+    pub fn sample(&mut self, bus: &Bus, step: u64, t: f64, force: bool) {
+        let on_grid = self.countdown == 0;
+        self.countdown = if on_grid {
+            self.every - 1
+        } else {
+            self.countdown - 1
+        };
+        if (on_grid || force) && self.last_step != Some(step) {
+            self.trace.time.push(t);
+            for (col, id) in self.trace.columns.iter_mut().zip(&self.ids) {
+                col.push(bus.get(*id));
+            }
+            self.last_step = Some(step);
+        }
+    }
+
+    /// Drops samples after time `t` (restoring a snapshot).
+    pub fn truncate_after(&mut self, t: f64, step: u64) {
+        let keep = self.trace.time.partition_point(|&x| x <= t + 1e-12);
+        self.trace.time.truncate(keep);
+        for c in &mut self.trace.columns {
+            c.truncate(keep);
+        }
+        self.last_step = if keep > 0 { Some(step) } else { None };
+        self.countdown = self.every - step % self.every - 1;
+    }
+
+    /// The trace so far.
+    pub fn trace(&self) -> &Trace {
+        &self.trace
+    }
+
+    /// Takes the trace out.
+    pub fn into_trace(self) -> Trace {
+        self.trace
+    }
+}

@@ -1,0 +1,274 @@
+//! A run: a vehicle driven through a time-based cycle at a fixed step, recorded.
+//!
+//! Time advances as `t_k = t_0 + k·h` (an integer step count, never an accumulated sum), so
+//! runs at the same step are reproducible to the bit and the end time is hit exactly.
+
+use drivelab_core::signal::{Override, SignalId};
+use drivelab_core::trace::Trace;
+use drivelab_core::CoreError;
+
+use crate::cycle::{Cursor, DriveCycle};
+use crate::recorder::Recorder;
+use crate::signals::{ALWAYS_RECORDED, DEFAULT_RECORDED};
+use crate::vehicle::{Vehicle, VehicleParams};
+
+/// What to record.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Record {
+    /// The default set (`signals::DEFAULT_RECORDED`).
+    Default,
+    /// Every registered signal.
+    All,
+    /// These signals (plus those the analysis needs).
+    Signals(Vec<String>),
+}
+
+/// Settings of one run (`Copy`-cheap apart from the lists).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunConfig {
+    /// Model step, s.
+    pub step_s: f64,
+    /// Recording rate, Hz.
+    pub record_hz: f64,
+    /// What to record.
+    pub record: Record,
+    /// Driver preview time for the target acceleration, s.
+    pub preview_s: f64,
+    /// Signal overrides by name.
+    pub overrides: Vec<(String, Override)>,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            step_s: 1e-3,
+            record_hz: 10.0,
+            record: Record::Default,
+            preview_s: 1.0,
+            overrides: Vec::new(),
+        }
+    }
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub trace: Trace,
+    pub steps: u64,
+    pub step_s: f64,
+    pub duration_s: f64,
+}
+
+/// A saved state to continue from.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    vehicle: Vehicle,
+    cursor: Cursor,
+    ahead: Cursor,
+    step: u64,
+}
+
+/// A vehicle on a cycle.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    pub vehicle: Vehicle,
+    cycle: DriveCycle,
+    cursor: Cursor,
+    ahead: Cursor,
+    step: u64,
+    total_steps: u64,
+    h: f64,
+    preview: f64,
+    recorder: Recorder,
+}
+
+impl Simulation {
+    /// Assembles a run; fails on invalid parameters, an unknown signal or a bad step.
+    pub fn new(
+        params: &VehicleParams,
+        cycle: DriveCycle,
+        cfg: &RunConfig,
+    ) -> Result<Self, CoreError> {
+        if !(cfg.step_s.is_finite() && cfg.step_s > 0.0 && cfg.step_s <= 0.1) {
+            return Err(CoreError::param(
+                "step",
+                format!("{} ms", cfg.step_s * 1e3),
+                "a step in (0, 100] ms",
+            ));
+        }
+        if !(cfg.record_hz.is_finite()
+            && cfg.record_hz > 0.0
+            && cfg.record_hz <= 1.0 / cfg.step_s + 1e-9)
+        {
+            return Err(CoreError::param(
+                "record-hz",
+                cfg.record_hz,
+                format!(
+                    "a rate in (0, {}] Hz (at most once per step)",
+                    1.0 / cfg.step_s
+                ),
+            ));
+        }
+        if !(cfg.preview_s.is_finite() && cfg.preview_s > 0.0) {
+            return Err(CoreError::param(
+                "preview",
+                cfg.preview_s,
+                "a preview time > 0 s",
+            ));
+        }
+        let mut vehicle = Vehicle::build(params)?;
+        vehicle.set_step(cfg.step_s);
+        for (name, o) in &cfg.overrides {
+            let id = vehicle.registry.lookup(name)?;
+            vehicle.bus.set_override(id, o.clone());
+        }
+        let reg = &vehicle.registry;
+        let mut ids: Vec<SignalId> = Vec::new();
+        let mut add = |id: SignalId| {
+            if !ids.contains(&id) {
+                ids.push(id);
+            }
+        };
+        match &cfg.record {
+            Record::All => (0..reg.len()).for_each(|i| add(SignalId(i as u16))),
+            Record::Default => {
+                for n in DEFAULT_RECORDED {
+                    add(reg.lookup(n)?);
+                }
+            }
+            Record::Signals(list) => {
+                for n in list {
+                    add(reg.lookup(n)?);
+                }
+            }
+        }
+        for n in ALWAYS_RECORDED {
+            add(reg.lookup(n)?);
+        }
+        let total_steps = (cycle.duration() / cfg.step_s).round() as u64;
+        let every = ((1.0 / cfg.record_hz) / cfg.step_s).round().max(1.0) as u64;
+        let recorder = Recorder::new(reg, ids, every, (total_steps / every + 2) as usize);
+        let mut sim = Self {
+            vehicle,
+            cycle,
+            cursor: Cursor::default(),
+            ahead: Cursor::default(),
+            step: 0,
+            total_steps,
+            h: cfg.step_s,
+            preview: cfg.preview_s,
+            recorder,
+        };
+        sim.write_targets();
+        sim.recorder.sample(&sim.vehicle.bus, 0, sim.time(), true);
+        Ok(sim)
+    }
+
+    /// Current simulation time, s.
+    #[inline]
+    pub fn time(&self) -> f64 {
+        self.cycle.start_time() + self.step as f64 * self.h
+    }
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+    /// Steps in the whole cycle.
+    pub fn total_steps(&self) -> u64 {
+        self.total_steps
+    }
+    /// Whether the cycle is over.
+    pub fn finished(&self) -> bool {
+        self.step >= self.total_steps
+    }
+    /// The cycle being driven.
+    pub fn cycle(&self) -> &DriveCycle {
+        &self.cycle
+    }
+
+    #[inline]
+    fn write_targets(&mut self) -> f64 {
+        let t = self.time();
+        let (v, grade) = self.cursor.at(&self.cycle, t);
+        let (v_ahead, _) = self.ahead.at(&self.cycle, t + self.preview);
+        let ids = *self.vehicle.scenario_ids();
+        let bus = &mut self.vehicle.bus;
+        bus.set_time(t);
+        bus.set(ids.target_speed, v);
+        bus.set(ids.target_speed_kmh, v * 3.6);
+        bus.set(ids.target_accel, (v_ahead - v) / self.preview);
+        bus.set(ids.grade, grade);
+        grade
+    }
+
+    /// One fixed step (the documented step order; see `vehicle`).
+    #[inline]
+    pub fn step(&mut self) {
+        let t = self.time();
+        let grade = self.write_targets();
+        self.vehicle.control(t, self.h);
+        self.vehicle.plant_step(grade, self.h);
+        self.step += 1;
+        let end = self.finished();
+        let t1 = self.time();
+        self.vehicle.bus.set_time(t1);
+        self.recorder.sample(&self.vehicle.bus, self.step, t1, end);
+    }
+
+    /// Runs `n` steps (or to the end of the cycle).
+    pub fn advance(&mut self, n: u64) {
+        let stop = self.step.saturating_add(n).min(self.total_steps);
+        while self.step < stop {
+            self.step();
+        }
+    }
+
+    /// Runs to the end of the cycle, calling `progress(fraction)` every `chunk` steps.
+    pub fn run_with_progress(mut self, chunk: u64, mut progress: impl FnMut(f64)) -> RunResult {
+        while !self.finished() {
+            self.advance(chunk.max(1));
+            progress(self.step as f64 / self.total_steps.max(1) as f64);
+        }
+        self.into_result()
+    }
+
+    /// Runs to the end of the cycle.
+    pub fn run(self) -> RunResult {
+        self.run_with_progress(u64::MAX, |_| {})
+    }
+
+    /// The trace recorded so far.
+    pub fn trace(&self) -> &Trace {
+        self.recorder.trace()
+    }
+
+    /// Ends the run and hands back the recording.
+    pub fn into_result(self) -> RunResult {
+        RunResult {
+            steps: self.step,
+            step_s: self.h,
+            duration_s: self.step as f64 * self.h,
+            trace: self.recorder.into_trace(),
+        }
+    }
+
+    /// Saves the complete dynamic state.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            vehicle: self.vehicle.clone(),
+            cursor: self.cursor,
+            ahead: self.ahead,
+            step: self.step,
+        }
+    }
+
+    /// Returns to a saved state; samples recorded after it are dropped.
+    pub fn restore(&mut self, s: &Snapshot) {
+        self.vehicle = s.vehicle.clone();
+        self.cursor = s.cursor;
+        self.ahead = s.ahead;
+        self.step = s.step;
+        let t = self.time();
+        self.recorder.truncate_after(t, s.step);
+    }
+}

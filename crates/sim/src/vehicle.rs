@@ -1,0 +1,519 @@
+//! A conventional vehicle: parameters, assembly onto the bus and the driveline, and one step.
+//!
+//! # Driveline topology (three bodies, two couplings)
+//! ```text
+//!  body 0: engine          (J_engine)                      ← T_engine − T_aux
+//!     │ coupling 0: friction clutch (capacity from ClutchCmd)
+//!  body 1: gearbox input   (J_disc + J_gear(g))
+//!     │ coupling 1: gear g × final drive, rigid (ratio i_g·i_fd, efficiency η_g·η_fd),
+//!     │             open in neutral
+//!  body 2: wheels+vehicle  (J_wheels + m·r²)               ← −(F_aero + F_grade)·r
+//!                           ground friction (T_brake + F_roll·r)
+//! ```
+//! Rotating masses reach the vehicle through the solver's reflected inertias. A gear engages
+//! as a synchroniser impact (`Driveline::engage`), charged to the gearbox.
+//!
+//! # Step order (invariant; ARCHITECTURE.md)
+//! 1. the scenario writes the targets;
+//! 2. controllers (driver → TCU → ECU), when due, read last step's measurements and write
+//!    commands;
+//! 3. the plant reads its commands and evaluates torques, capacities and loads at the
+//!    start-of-step speeds (forward pass);
+//! 4. the driveline solver integrates and hands speeds back (backward pass);
+//! 5. internal states advance and the energy meters integrate the step's exact powers;
+//! 6. measurements are published (one block) and the recorder samples.
+
+use drivelab_controls::driver::DriverParams;
+use drivelab_controls::ecu::EcuParams;
+use drivelab_controls::tcu::TcuParams;
+use drivelab_core::controller::Controller;
+use drivelab_core::driveline::{Coupling, Driveline, StepInput};
+use drivelab_core::signal::{Bus, Registry, SignalId};
+use drivelab_core::units::RPM_TO_RADPS;
+use drivelab_core::CoreError;
+use drivelab_models::auxiliaries::{Auxiliaries, AuxiliariesParams};
+use drivelab_models::brakes::{Brakes, BrakesParams};
+use drivelab_models::chassis::{grade_angle, Chassis, ChassisParams};
+use drivelab_models::clutch::{Clutch, ClutchParams};
+use drivelab_models::engine::{Engine, EngineCmd, EngineParams};
+use drivelab_models::final_drive::{FinalDrive, FinalDriveParams};
+use drivelab_models::gearbox::{Gearbox, GearboxParams};
+use drivelab_models::params::check_min;
+use drivelab_models::wheel::{Wheel, WheelParams};
+use serde::{Deserialize, Serialize};
+
+use crate::signals::{PlantIds, PlantValues, PLANT_READS, SCENARIO_SIGNALS};
+
+/// Fuel properties for volumes and CO2.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FuelParams {
+    /// Name, e.g. `diesel`.
+    pub name: String,
+    /// Density, kg/l.
+    pub density_kg_per_l: f64,
+    /// CO2 emitted per kg of fuel burnt, kg/kg.
+    pub co2_kg_per_kg: f64,
+}
+
+/// A whole vehicle as written in a vehicle file (TOML).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleParams {
+    /// Short name, used in output paths.
+    pub name: String,
+    /// One line for listings.
+    #[serde(default)]
+    pub description: String,
+    pub chassis: ChassisParams,
+    pub wheels: WheelParams,
+    pub final_drive: FinalDriveParams,
+    pub gearbox: GearboxParams,
+    pub clutch: ClutchParams,
+    pub engine: EngineParams,
+    pub auxiliaries: AuxiliariesParams,
+    pub brakes: BrakesParams,
+    pub fuel: FuelParams,
+    pub driver: DriverParams,
+    pub ecu: EcuParams,
+    pub tcu: TcuParams,
+}
+
+impl VehicleParams {
+    /// Validates every component (the same checks `drivelab check` reports).
+    pub fn validate(&self) -> Result<(), CoreError> {
+        Vehicle::build(self).map(|_| ())
+    }
+}
+
+/// Ids of the scenario's signals.
+#[derive(Debug, Clone, Copy)]
+pub struct ScenarioIds {
+    pub target_speed: SignalId,
+    pub target_speed_kmh: SignalId,
+    pub target_accel: SignalId,
+    pub grade: SignalId,
+}
+
+/// Command ids the plant reads.
+#[derive(Debug, Clone, Copy)]
+struct CmdIds {
+    torque: SignalId,
+    ignition: SignalId,
+    exhaust: SignalId,
+    clutch: SignalId,
+    gear: SignalId,
+    brake: SignalId,
+}
+
+/// Energy meters (J) and totals, integrated from the exact per-step works.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Meters {
+    pub fuel_kg: f64,
+    pub engine_pos: f64,
+    pub engine_neg: f64,
+    pub aux: f64,
+    pub clutch: f64,
+    pub gearbox: f64,
+    pub final_drive: f64,
+    pub brakes: f64,
+    pub aero: f64,
+    pub rolling: f64,
+    pub grade: f64,
+    pub distance_m: f64,
+}
+
+/// An assembled vehicle: models, driveline state, controllers and the bus.
+#[derive(Clone)]
+pub struct Vehicle {
+    pub params: VehicleParams,
+    pub registry: Registry,
+    pub bus: Bus,
+    controllers: Vec<Box<dyn Controller>>,
+    /// Per controller: (run every n model steps, steps until its next run).
+    schedule: Vec<(u32, u32)>,
+    ids: PlantIds,
+    scenario: ScenarioIds,
+    cmd: CmdIds,
+    values: PlantValues,
+    /// Share of the lumped gear × axle loss that is the gearbox's (fixed per gear).
+    gear_loss_share: f64,
+    /// Last road grade and its angle's sine and cosine.
+    grade_cache: (f64, f64, f64),
+    pub engine: Engine,
+    clutch: Clutch,
+    pub gearbox: Gearbox,
+    final_drive: FinalDrive,
+    wheel: Wheel,
+    brakes: Brakes,
+    chassis: Chassis,
+    aux: Auxiliaries,
+    pub driveline: Driveline,
+    pub meters: Meters,
+    last_speed: f64,
+}
+
+impl std::fmt::Debug for Vehicle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Vehicle")
+            .field("name", &self.params.name)
+            .finish_non_exhaustive()
+    }
+}
+
+const ENGINE: usize = 0;
+const GB_IN: usize = 1;
+const WHEEL: usize = 2;
+
+impl Vehicle {
+    /// Validates the parameters and assembles the vehicle, at rest with the engine idling.
+    pub fn build(p: &VehicleParams) -> Result<Self, CoreError> {
+        let engine = p.engine.build()?;
+        let clutch = p.clutch.build()?;
+        let gearbox = p.gearbox.build()?;
+        let final_drive = p.final_drive.build()?;
+        let wheel = p.wheels.build()?;
+        let brakes = p.brakes.build()?;
+        let chassis = p.chassis.build()?;
+        let aux = p.auxiliaries.build()?;
+        check_min("fuel.density_kg_per_l", p.fuel.density_kg_per_l, 0.0, false)?;
+        check_min("fuel.co2_kg_per_kg", p.fuel.co2_kg_per_kg, 0.0, true)?;
+        let controllers: Vec<Box<dyn Controller>> = vec![
+            Box::new(p.driver.build()?),
+            Box::new(p.tcu.build(&p.gearbox.ratios, p.ecu.idle_speed_rpm)?),
+            Box::new(p.ecu.build()?),
+        ];
+        let mut registry = Registry::new();
+        let ids = PlantIds::register(&mut registry)?;
+        let mut sc = [SignalId(0); 4];
+        for (i, (w, n, d)) in SCENARIO_SIGNALS.iter().enumerate() {
+            sc[i] = registry.register(n, w, d)?;
+        }
+        let scenario = ScenarioIds {
+            target_speed: sc[0],
+            target_speed_kmh: sc[1],
+            target_accel: sc[2],
+            grade: sc[3],
+        };
+        for c in &controllers {
+            for (name, doc) in c.writes() {
+                registry.register(name, c.name(), doc)?;
+            }
+        }
+        let mut controllers = controllers;
+        for c in &mut controllers {
+            c.connect(&registry)?;
+        }
+        let l = |i: usize| registry.lookup(PLANT_READS[i]);
+        let cmd = CmdIds {
+            torque: l(0)?,
+            ignition: l(1)?,
+            exhaust: l(2)?,
+            clutch: l(3)?,
+            gear: l(4)?,
+            brake: l(5)?,
+        };
+        let r = wheel.radius_m;
+        let mut driveline = Driveline::new(&[
+            engine.inertia_kgm2,
+            clutch.disc_inertia_kgm2 + gearbox.inertia(0),
+            wheel.inertia_kgm2 + chassis.mass_kg * r * r,
+        ]);
+        driveline.set_speed(ENGINE, engine.idle_speed_radps);
+        let bus = Bus::new(&registry);
+        let mut v = Self {
+            params: p.clone(),
+            registry,
+            bus,
+            schedule: vec![(1, 0); controllers.len()],
+            controllers,
+            ids,
+            scenario,
+            cmd,
+            values: PlantValues::default(),
+            gear_loss_share: 0.5,
+            grade_cache: (0.0, 0.0, 1.0),
+            engine,
+            clutch,
+            gearbox,
+            final_drive,
+            wheel,
+            brakes,
+            chassis,
+            aux,
+            driveline,
+            meters: Meters::default(),
+            last_speed: 0.0,
+        };
+        v.bus.set(v.cmd.ignition, 1.0);
+        // Start in steady idle: the engine delivers what friction and auxiliaries take, so a
+        // controller with external reset starts from equilibrium, not from zero torque.
+        let w0 = v.engine.idle_speed_radps;
+        v.values.engine_torque = v.aux.torque(w0);
+        v.values.engine_indicated = v.engine.friction(w0) + v.aux.torque(w0);
+        v.publish(0.0, 0.0);
+        Ok(v)
+    }
+
+    /// The ids of the plant's signals.
+    pub fn ids(&self) -> &PlantIds {
+        &self.ids
+    }
+
+    /// The ids of the scenario's signals.
+    pub fn scenario_ids(&self) -> &ScenarioIds {
+        &self.scenario
+    }
+
+    /// Sets the model step: each controller then runs every `round(period/h)` steps (≥ 1).
+    pub fn set_step(&mut self, h: f64) {
+        for (c, s) in self.controllers.iter().zip(self.schedule.iter_mut()) {
+            let n = (c.period_s() / h).round().clamp(1.0, u32::MAX as f64) as u32;
+            *s = (n, 0);
+        }
+    }
+
+    /// Runs the controllers due in the step starting at `t` (model step `h`).
+    #[inline]
+    pub fn control(&mut self, t: f64, h: f64) {
+        for (c, s) in self.controllers.iter_mut().zip(self.schedule.iter_mut()) {
+            if s.1 == 0 {
+                c.step(&mut self.bus, t, h * s.0 as f64);
+                s.1 = s.0;
+            }
+            s.1 -= 1;
+        }
+    }
+
+    /// Advances the plant by one step `h` with road grade `grade_pct`.
+    #[inline]
+    pub fn plant_step(&mut self, grade_pct: f64, h: f64) {
+        let bus = &self.bus;
+        let w_e = self.driveline.speed(ENGINE);
+        let w_w = self.driveline.speed(WHEEL);
+        let r = self.wheel.radius_m;
+        let v = w_w * r;
+        // Forward pass: torques and capacities at the start-of-step speeds.
+        let ecmd = EngineCmd {
+            torque_nm: bus.get(self.cmd.torque),
+            ignition: bus.get(self.cmd.ignition) >= 0.5,
+            exhaust_brake: bus.get(self.cmd.exhaust) >= 0.5,
+        };
+        let eout = self.engine.step(&ecmd, w_e, h);
+        let t_aux = self.aux.torque(w_e);
+        let (cap_kin, cap_static) = self.clutch.capacity(bus.get(self.cmd.clutch) * 0.01);
+        let gear_cmd = bus.get(self.cmd.gear).round().max(0.0) as usize;
+        let brake_cap = self.brakes.capacity(bus.get(self.cmd.brake));
+
+        // Gear actuator; an engagement is a synchroniser impact.
+        let mut sync_loss = 0.0;
+        if let Some(g) = self.gearbox.step(gear_cmd, h) {
+            let ke0 = self.driveline.kinetic_energy();
+            self.driveline.set_inertia(
+                GB_IN,
+                self.clutch.disc_inertia_kgm2 + self.gearbox.inertia(g),
+            );
+            self.driveline
+                .engage(GB_IN, self.gearbox.ratio(g) * self.final_drive.ratio);
+            sync_loss = ke0 - self.driveline.kinetic_energy();
+            let (la, lb) = (
+                self.gearbox.efficiency(g).ln(),
+                self.final_drive.efficiency.ln(),
+            );
+            self.gear_loss_share = if la + lb < 0.0 { la / (la + lb) } else { 0.5 };
+        }
+        let g = self.gearbox.gear();
+        if grade_pct != self.grade_cache.0 {
+            let alpha = grade_angle(grade_pct);
+            self.grade_cache = (grade_pct, alpha.sin(), alpha.cos());
+        }
+        let (_, sin_a, cos_a) = self.grade_cache;
+        let f_aero = self.chassis.aero_force(v);
+        let f_grade = self.chassis.grade_force_sin(sin_a);
+        let f_roll = self.chassis.rolling_force_cos(v, cos_a);
+        let roll_cap = f_roll * r;
+
+        let mut inp = StepInput::new();
+        inp.torque[ENGINE] = eout.torque_nm - t_aux;
+        inp.torque[WHEEL] = -(f_aero + f_grade) * r;
+        inp.ground_capacity[WHEEL] = brake_cap + roll_cap;
+        inp.couplings[0] = Coupling::Friction {
+            kinetic: cap_kin,
+            static_: cap_static,
+        };
+        inp.couplings[1] = if g > 0 {
+            Coupling::Gear {
+                ratio: self.gearbox.ratio(g) * self.final_drive.ratio,
+                efficiency: self.gearbox.efficiency(g) * self.final_drive.efficiency,
+            }
+        } else {
+            Coupling::Open
+        };
+
+        // Integrate; speeds come back.
+        let res = self.driveline.step(&inp, h);
+
+        // Energy meters from the step's exact works.
+        let we_mid = 0.5 * (w_e + self.driveline.speed(ENGINE));
+        let e_work = eout.torque_nm * we_mid * h;
+        let m = &mut self.meters;
+        if e_work >= 0.0 {
+            m.engine_pos += e_work;
+        } else {
+            m.engine_neg -= e_work;
+        }
+        m.aux += t_aux * we_mid * h;
+        m.fuel_kg += eout.fuel_kgps * h;
+        m.clutch += res.coupling_loss[0];
+        let l_g = res.coupling_loss[1] * self.gear_loss_share;
+        let l_fd = res.coupling_loss[1] - l_g;
+        m.gearbox += l_g + sync_loss;
+        m.final_drive += l_fd;
+        let ww_mid = 0.5 * (w_w + self.driveline.speed(WHEEL));
+        let ground = -res.ground_work[WHEEL];
+        let cap = brake_cap + roll_cap;
+        let (brk, roll) = if cap > 0.0 {
+            (ground * brake_cap / cap, ground * roll_cap / cap)
+        } else {
+            (0.0, 0.0)
+        };
+        m.brakes += brk;
+        m.rolling += roll;
+        m.aero += f_aero * r * ww_mid * h;
+        m.grade += f_grade * r * ww_mid * h;
+        m.distance_m += ww_mid * r * h;
+
+        let brake_acting = if cap > 0.0 {
+            res.ground_torque[WHEEL].abs() * brake_cap / cap
+        } else {
+            0.0
+        };
+        self.publish_step(
+            &eout,
+            t_aux,
+            cap_kin,
+            res.coupling_in[0],
+            res.coupling_out[1],
+            brake_acting,
+            f_aero,
+            h,
+        );
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn publish_step(
+        &mut self,
+        eout: &drivelab_models::engine::EngineOut,
+        t_aux: f64,
+        cap: f64,
+        t_clutch: f64,
+        t_out: f64,
+        brake: f64,
+        f_aero: f64,
+        h: f64,
+    ) {
+        let g = self.gearbox.gear();
+        let pv = &mut self.values;
+        pv.engine_torque = eout.torque_nm;
+        pv.engine_indicated = eout.indicated_nm;
+        pv.engine_max_torque = eout.max_torque_nm;
+        pv.fuel_rate = eout.fuel_kgps * 1e3;
+        pv.aux_torque = t_aux;
+        pv.clutch_capacity = cap;
+        pv.clutch_torque = t_clutch;
+        // Torque out of the gearbox: the lumped coupling's output referred back through the
+        // final drive.
+        pv.gb_out_torque = if g > 0 {
+            t_out / (self.final_drive.ratio * self.final_drive.efficiency)
+        } else {
+            0.0
+        };
+        pv.brake_torque = brake;
+        pv.aero_force = f_aero;
+        let v = self.driveline.speed(WHEEL) * self.wheel.radius_m;
+        let a = (v - self.last_speed) / h;
+        self.last_speed = v;
+        self.publish(v, a);
+    }
+
+    /// Publishes the measurements, as one block.
+    #[inline]
+    fn publish(&mut self, v: f64, a: f64) {
+        let d = &self.driveline;
+        let m = &self.meters;
+        let pv = &mut self.values;
+        let we = d.speed(ENGINE);
+        let w_in = d.speed(GB_IN);
+        let ww = d.speed(WHEEL);
+        pv.engine_speed = we;
+        pv.engine_rpm = we * (1.0 / RPM_TO_RADPS);
+        pv.engine_temp = self.engine.state.temp_k;
+        pv.engine_running = if self.engine.state.running { 1.0 } else { 0.0 };
+        pv.fuel_mass = m.fuel_kg;
+        pv.engine_pos_work = m.engine_pos;
+        pv.engine_neg_work = m.engine_neg;
+        pv.aux_work = m.aux;
+        pv.clutch_slip = we - w_in;
+        pv.clutch_state = d.friction_state(0).code();
+        pv.clutch_loss = m.clutch;
+        pv.gear = self.gearbox.gear() as f64;
+        pv.gb_in_speed = w_in;
+        pv.gb_out_speed = ww * self.final_drive.ratio;
+        pv.gb_loss = m.gearbox;
+        pv.fd_loss = m.final_drive;
+        pv.wheel_speed = ww;
+        pv.brake_work = m.brakes;
+        pv.speed = v;
+        pv.speed_kmh = v * 3.6;
+        pv.accel = a;
+        pv.distance = m.distance_m;
+        pv.aero_work = m.aero;
+        pv.rolling_work = m.rolling;
+        pv.grade_work = m.grade;
+        pv.kinetic = d.kinetic_energy();
+        let block = pv.to_array();
+        self.bus.set_block(SignalId(0), &block);
+    }
+
+    /// Puts the vehicle in gear `g` with the clutch locked at wheel speed `v` m/s (for tests
+    /// and steady-state scenarios); the engine turns at the matching speed.
+    pub fn set_rolling(&mut self, g: usize, v: f64) {
+        self.gearbox.set_gear(g);
+        let r = self.wheel.radius_m;
+        let ww = v / r;
+        self.driveline.set_speed(WHEEL, ww);
+        if g > 0 {
+            self.driveline.set_inertia(
+                GB_IN,
+                self.clutch.disc_inertia_kgm2 + self.gearbox.inertia(g),
+            );
+            let w_in = ww * self.gearbox.ratio(g) * self.final_drive.ratio;
+            self.driveline.set_speed(GB_IN, w_in);
+            self.driveline.set_speed(ENGINE, w_in);
+        }
+        self.last_speed = v;
+        self.publish(v, 0.0);
+    }
+
+    /// Wheel radius, m.
+    pub fn wheel_radius(&self) -> f64 {
+        self.wheel.radius_m
+    }
+    /// Final drive ratio.
+    pub fn final_drive_ratio(&self) -> f64 {
+        self.final_drive.ratio
+    }
+    /// Final drive efficiency.
+    pub fn final_drive_efficiency(&self) -> f64 {
+        self.final_drive.efficiency
+    }
+    /// The runtime chassis.
+    pub fn chassis(&self) -> &Chassis {
+        &self.chassis
+    }
+    /// Total inertia of the wheel body (wheels + m·r²), kg·m².
+    pub fn wheel_body_inertia(&self) -> f64 {
+        self.driveline.inertia(WHEEL)
+    }
+}
