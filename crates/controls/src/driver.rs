@@ -20,8 +20,9 @@
 //! The engagement rises with engine speed, `c = clamp((ω_e − ω_s)/(ω_f − ω_s), 0, 1)`, the way a
 //! driver slips the clutch and lets the engine pull — so at idle it is open, under load it slips
 //! near `ω_s…ω_f`, and it locks when the vehicle catches up. Once locked with the gearbox input
-//! above `ω_s` it is held fully closed. Braking to a stop lets the engine fall back to idle,
-//! which opens the clutch by the same law: the engine never stalls.
+//! above `ω_s` it is held fully closed. Off the accelerator with the gearbox input below
+//! `1.25·ω_s` (braking to a stop) the driver declutches, so the wheels never drag the engine
+//! below idle.
 
 use drivelab_core::controller::{Controller, SignalDecl};
 use drivelab_core::signal::{Bus, Registry, SignalId};

@@ -14,7 +14,8 @@
 //! the applied torque and cannot wind up. The governor acts as a floor, `T = max(T_pedal, u)`,
 //! so it holds idle when the driver is off the pedal and the clutch loads the engine, and falls
 //! to fuel cut above idle. The reset starts from the torque measured at the first step
-//! (bumpless start).
+//! (bumpless start). Seed 003's gains are per rpm (its model works in rpm); on the bus's
+//! 2.1 kg·m² engine they give a governor damped at ζ ≈ 0.5.
 //!
 //! # Speed synchronisation
 //! During a gear change the TCU asks for the new gear's input speed; the same governor then
@@ -56,10 +57,10 @@ pub struct EcuParams {
     pub rate_hz: f64,
     /// Idle speed set point, rpm.
     pub idle_speed_rpm: f64,
-    /// Governor proportional gain, N·m per rad/s.
-    pub idle_kp_nm_per_radps: f64,
-    /// Governor integral gain, N·m per rad.
-    pub idle_ki_nm_per_rad: f64,
+    /// Governor proportional gain, N·m per rpm of speed error.
+    pub idle_kp_nm_per_rpm: f64,
+    /// Governor integral gain, N·m per rpm of error per second.
+    pub idle_ki_nm_per_rpm_s: f64,
     /// Largest torque the ECU requests, N·m.
     pub max_torque_nm: f64,
     /// Service brake torque at full pedal, N·m.
@@ -112,14 +113,14 @@ impl EcuParams {
     pub fn build(&self) -> Result<Ecu, CoreError> {
         check_min("ecu.idle_speed_rpm", self.idle_speed_rpm, 0.0, false)?;
         check_min(
-            "ecu.idle_kp_nm_per_radps",
-            self.idle_kp_nm_per_radps,
+            "ecu.idle_kp_nm_per_rpm",
+            self.idle_kp_nm_per_rpm,
             0.0,
             false,
         )?;
         check_min(
-            "ecu.idle_ki_nm_per_rad",
-            self.idle_ki_nm_per_rad,
+            "ecu.idle_ki_nm_per_rpm_s",
+            self.idle_ki_nm_per_rpm_s,
             0.0,
             false,
         )?;
@@ -143,8 +144,8 @@ impl EcuParams {
         Ok(Ecu {
             period: crate::period("ecu.rate_hz", self.rate_hz)?,
             idle: self.idle_speed_rpm * RPM_TO_RADPS,
-            kp: self.idle_kp_nm_per_radps,
-            ti: self.idle_kp_nm_per_radps / self.idle_ki_nm_per_rad,
+            kp: self.idle_kp_nm_per_rpm / RPM_TO_RADPS,
+            ti: self.idle_kp_nm_per_rpm / self.idle_ki_nm_per_rpm_s,
             max_torque: self.max_torque_nm,
             max_brake: self.max_brake_torque_nm,
             eb_threshold: self.exhaust_brake_pedal_pct,

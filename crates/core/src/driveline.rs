@@ -276,11 +276,14 @@ impl Driveline {
     }
 
     /// Advances the driveline by one step of `h` seconds.
+    ///
+    /// The per-body loops run over all [`MAX_BODIES`] slots (fixed trip counts unroll and need
+    /// no bounds checks); unused slots hold a unit inertia at rest with open couplings and no
+    /// torque, so they stay at rest and add nothing to any balance.
     pub fn step(&mut self, input: &StepInput, h: f64) -> StepResult {
-        let n = self.n;
         let mut cmode = [CMode::Torque(0.0); MAX_BODIES];
         let mut newly_locked = [false; MAX_BODIES];
-        for k in 0..n.saturating_sub(1) {
+        for k in 0..MAX_BODIES - 1 {
             cmode[k] = match input.couplings[k] {
                 Coupling::Open => CMode::Torque(0.0),
                 Coupling::Gear { ratio, efficiency } => CMode::Rigid { ratio, efficiency },
@@ -308,7 +311,7 @@ impl Driveline {
             };
         }
         let mut gmode = [GMode::Torque(0.0); MAX_BODIES];
-        for k in 0..n {
+        for k in 0..MAX_BODIES {
             let g = input.ground_capacity[k];
             gmode[k] = if g <= 0.0 {
                 GMode::Torque(0.0)
@@ -326,7 +329,7 @@ impl Driveline {
             iterations += 1;
             self.solve_islands(input, h, &cmode, &gmode, &mut w_end, &mut res);
             let mut changed = false;
-            for k in 0..n.saturating_sub(1) {
+            for k in 0..MAX_BODIES - 1 {
                 if let Coupling::Friction { kinetic, static_ } = input.couplings[k] {
                     if kinetic <= 0.0 {
                         continue;
@@ -367,7 +370,7 @@ impl Driveline {
                     }
                 }
             }
-            for k in 0..n {
+            for k in 0..MAX_BODIES {
                 let g = input.ground_capacity[k];
                 if g <= 0.0 {
                     continue;
@@ -396,18 +399,18 @@ impl Driveline {
         res.iterations = iterations;
 
         // Commit: energies with mid-step speeds, then states.
-        for k in 0..n {
+        for k in 0..MAX_BODIES {
             let wm = 0.5 * (self.speed[k] + w_end[k]);
             res.external_work[k] = input.torque[k] * wm * h;
             res.ground_work[k] = res.ground_torque[k] * wm * h;
             self.angle[k] += wm * h;
         }
-        for k in 0..n.saturating_sub(1) {
+        for k in 0..MAX_BODIES - 1 {
             let wl = 0.5 * (self.speed[k] + w_end[k]);
             let wr = 0.5 * (self.speed[k + 1] + w_end[k + 1]);
             res.coupling_loss[k] = (res.coupling_in[k] * wl - res.coupling_out[k] * wr) * h;
         }
-        for k in 0..n.saturating_sub(1) {
+        for k in 0..MAX_BODIES - 1 {
             match input.couplings[k] {
                 Coupling::Friction { kinetic, .. } => {
                     let locked = matches!(cmode[k], CMode::Rigid { .. }) && kinetic > 0.0;
@@ -426,12 +429,12 @@ impl Driveline {
                 }
             }
         }
-        for k in 0..n {
+        for k in 0..MAX_BODIES {
             self.pinned[k] = matches!(gmode[k], GMode::Pinned) && input.ground_capacity[k] > 0.0;
             self.speed[k] = w_end[k];
         }
         // A locked clutch has exactly zero slip; rounding in the island ratios must not creep.
-        for k in 0..n.saturating_sub(1) {
+        for k in 0..MAX_BODIES - 1 {
             if self.locked[k] {
                 self.speed[k] = self.speed[k + 1];
             }
@@ -453,7 +456,7 @@ impl Driveline {
         let n = self.n;
         // Known torques on each body: external, slipping couplings, sliding ground.
         let mut f = input.torque;
-        for k in 0..n.saturating_sub(1) {
+        for k in 0..MAX_BODIES - 1 {
             if let CMode::Torque(t) = cmode[k] {
                 f[k] -= t;
                 f[k + 1] += t;
@@ -461,7 +464,7 @@ impl Driveline {
                 res.coupling_out[k] = t;
             }
         }
-        for k in 0..n {
+        for k in 0..MAX_BODIES {
             res.ground_torque[k] = 0.0;
             if let GMode::Torque(t) = gmode[k] {
                 f[k] += t;

@@ -335,6 +335,27 @@ impl Bus {
         }
     }
 
+    /// The slots `start..start + len` for a writer that fills its whole block in place; it
+    /// must call [`Bus::apply_overrides`] on the same range when done.
+    #[inline]
+    pub fn block_mut(&mut self, start: SignalId, len: usize) -> &mut [f64] {
+        let s = start.0 as usize;
+        &mut self.values[s..s + len]
+    }
+
+    /// Re-applies the overrides among the slots `start..start + len`.
+    #[inline]
+    pub fn apply_overrides(&mut self, start: SignalId, len: usize) {
+        if self.any_override {
+            let s = start.0 as usize;
+            for i in s..s + len {
+                if let Some(o) = &self.overrides[i] {
+                    self.values[i] = o.value_at(self.time);
+                }
+            }
+        }
+    }
+
     /// Reads a signal as every reader sees it.
     #[inline(always)]
     pub fn get(&self, id: SignalId) -> f64 {

@@ -121,6 +121,31 @@ pub fn to_toml(p: &VehicleParams) -> Result<String, IoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, .. ProptestConfig::default() })]
+        /// The preset with a line deleted, duplicated or a character replaced: parsed or
+        /// refused with a message, never a panic.
+        #[test]
+        fn mutated_vehicle_files_never_panic(line in 0usize..200, op in 0u8..3, pos in 0usize..60, ch in proptest::char::any()) {
+            let mut lines: Vec<String> = BUS.lines().map(String::from).collect();
+            let i = line % lines.len();
+            match op {
+                0 => { lines.remove(i); }
+                1 => { let l = lines[i].clone(); lines.insert(i, l); }
+                _ => {
+                    let mut cs: Vec<char> = lines[i].chars().collect();
+                    if !cs.is_empty() { let p = pos % cs.len(); cs[p] = ch; }
+                    lines[i] = cs.into_iter().collect();
+                }
+            }
+            let text = lines.join("\n");
+            if let Err(e) = parse_vehicle(&text, "m.toml") {
+                prop_assert!(e.to_string().starts_with("m.toml"), "{}", e);
+            }
+        }
+    }
 
     const BUS: &str = include_str!("../../../data/presets/city-bus.toml");
 

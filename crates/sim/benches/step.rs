@@ -1,1 +1,70 @@
-fn main() {}
+//! Benchmarks of the hot path: one model step, and the city bus over the whole Manhattan cycle
+//! at 1 ms recording 20 signals at 10 Hz (the figure `realtime_factor` reports).
+//!
+//! `cargo bench -p drivelab-sim` — the cycle time divided into 1089 s is the real-time factor.
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use drivelab_sim::simulation::Record;
+use drivelab_sim::{DriveCycle, RunConfig, Simulation, VehicleParams};
+
+fn bus() -> VehicleParams {
+    toml::from_str(include_str!("../../../data/presets/city-bus.toml")).unwrap()
+}
+
+fn manhattan() -> DriveCycle {
+    let text = include_str!("../../../data/cycles/manhattan_bus.csv");
+    let (mut t, mut v) = (Vec::new(), Vec::new());
+    for line in text.lines().skip(1) {
+        let mut it = line.split(',');
+        t.push(it.next().unwrap().parse().unwrap());
+        v.push(it.next().unwrap().parse::<f64>().unwrap() / 3.6);
+    }
+    DriveCycle::new("manhattan_bus", t, v, vec![]).unwrap()
+}
+
+fn cfg() -> RunConfig {
+    RunConfig {
+        record: Record::Default,
+        record_hz: 10.0,
+        ..RunConfig::default()
+    }
+}
+
+fn benches(c: &mut Criterion) {
+    let p = bus();
+    let mut g = c.benchmark_group("city_bus");
+    g.throughput(Throughput::Elements(1));
+    // One step, from a state 300 s into the cycle (moving, clutch locked, in gear).
+    let mut sim = Simulation::new(&p, manhattan(), &cfg()).unwrap();
+    sim.advance(300_000);
+    let snap = sim.snapshot();
+    g.bench_function("one_step_1ms", |b| {
+        b.iter_batched_ref(
+            || {
+                let mut s = sim.clone();
+                s.restore(&snap);
+                s
+            },
+            |s| {
+                for _ in 0..1000 {
+                    s.step();
+                }
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    g.finish();
+    let mut g = c.benchmark_group("city_bus_cycle");
+    g.sample_size(20);
+    g.bench_function("manhattan_bus_1ms_20_signals_10hz", |b| {
+        b.iter_batched(
+            || Simulation::new(&p, manhattan(), &cfg()).unwrap(),
+            |s| s.run(),
+            BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+}
+
+criterion_group!(step, benches);
+criterion_main!(step);

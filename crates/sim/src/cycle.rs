@@ -133,9 +133,16 @@ pub struct Cursor {
 }
 
 impl Cursor {
-    /// Speed and grade at `t`, moving the cursor forwards (or back, if `t` went back).
+    /// Speed only at `t` (the driver's look-ahead), moving the cursor.
     #[inline]
-    pub fn at(&mut self, c: &DriveCycle, t: f64) -> (f64, f64) {
+    pub fn speed_at(&mut self, c: &DriveCycle, t: f64) -> f64 {
+        self.seek(c, t);
+        let f = ((t - c.time[self.i]) * c.inv_dt[self.i]).clamp(0.0, 1.0);
+        c.speed[self.i] + f * (c.speed[self.i + 1] - c.speed[self.i])
+    }
+
+    #[inline]
+    fn seek(&mut self, c: &DriveCycle, t: f64) {
         let n = c.time.len();
         while self.i + 2 < n && t >= c.time[self.i + 1] {
             self.i += 1;
@@ -143,6 +150,12 @@ impl Cursor {
         while self.i > 0 && t < c.time[self.i] {
             self.i -= 1;
         }
+    }
+
+    /// Speed and grade at `t`, moving the cursor forwards (or back, if `t` went back).
+    #[inline]
+    pub fn at(&mut self, c: &DriveCycle, t: f64) -> (f64, f64) {
+        self.seek(c, t);
         let f = ((t - c.time[self.i]) * c.inv_dt[self.i]).clamp(0.0, 1.0);
         let v = c.speed[self.i] + f * (c.speed[self.i + 1] - c.speed[self.i]);
         let g = c.grade_pct[self.i] + f * (c.grade_pct[self.i + 1] - c.grade_pct[self.i]);

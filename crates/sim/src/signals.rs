@@ -14,9 +14,11 @@ macro_rules! plant_signals {
         #[derive(Debug, Clone, Copy)]
         pub struct PlantIds { $( pub $field: SignalId, )* }
 
-        /// The plant's measurements of one step, published to the bus as one block.
-        #[derive(Debug, Clone, Copy, Default, PartialEq)]
-        pub struct PlantValues { $( pub $field: f64, )* }
+        /// Slot of each plant signal in the bus (the plant registers first, so slot = id).
+        #[allow(non_camel_case_types)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[repr(usize)]
+        pub enum Slot { $( $field, )* }
 
         /// (writer, name, help) of every plant signal.
         pub const PLANT_SIGNALS: &[(&str, &str, &str)] = &[ $( ($writer, $name, $doc), )* ];
@@ -26,20 +28,12 @@ macro_rules! plant_signals {
 
         impl PlantIds {
             /// Registers every plant signal, first in an empty registry, so that they occupy
-            /// the contiguous slots `0..N_PLANT` and publish as one block.
+            /// the contiguous slots `0..N_PLANT` (in [`Slot`] order) and publish as one block.
             pub fn register(r: &mut Registry) -> Result<Self, CoreError> {
                 if !r.is_empty() {
                     return Err(CoreError::SignalName { name: "plant".into(), problem: "plant signals must be registered first".into() });
                 }
                 Ok(Self { $( $field: r.register($name, $writer, $doc)?, )* })
-            }
-        }
-
-        impl PlantValues {
-            /// The values in slot order.
-            #[inline]
-            pub fn to_array(&self) -> [f64; N_PLANT] {
-                [ $( self.$field, )* ]
             }
         }
     };

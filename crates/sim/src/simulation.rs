@@ -187,10 +187,10 @@ impl Simulation {
     }
 
     #[inline]
-    fn write_targets(&mut self) -> f64 {
+    fn write_targets(&mut self) {
         let t = self.time();
         let (v, grade) = self.cursor.at(&self.cycle, t);
-        let (v_ahead, _) = self.ahead.at(&self.cycle, t + self.preview);
+        let v_ahead = self.ahead.speed_at(&self.cycle, t + self.preview);
         let ids = *self.vehicle.scenario_ids();
         let bus = &mut self.vehicle.bus;
         bus.set_time(t);
@@ -198,15 +198,16 @@ impl Simulation {
         bus.set(ids.target_speed_kmh, v * 3.6);
         bus.set(ids.target_accel, (v_ahead - v) / self.preview);
         bus.set(ids.grade, grade);
-        grade
     }
 
     /// One fixed step (the documented step order; see `vehicle`).
     #[inline]
     pub fn step(&mut self) {
         let t = self.time();
-        let grade = self.write_targets();
+        self.write_targets();
         self.vehicle.control(t, self.h);
+        // The plant reads the grade from the bus, so an override of Road_Grade_pct acts.
+        let grade = self.vehicle.bus.get(self.vehicle.scenario_ids().grade);
         self.vehicle.plant_step(grade, self.h);
         self.step += 1;
         let end = self.finished();

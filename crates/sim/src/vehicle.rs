@@ -42,7 +42,7 @@ use drivelab_models::params::check_min;
 use drivelab_models::wheel::{Wheel, WheelParams};
 use serde::{Deserialize, Serialize};
 
-use crate::signals::{PlantIds, PlantValues, PLANT_READS, SCENARIO_SIGNALS};
+use crate::signals::{PlantIds, Slot, N_PLANT, PLANT_READS, SCENARIO_SIGNALS};
 
 /// Fuel properties for volumes and CO2.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -135,7 +135,6 @@ pub struct Vehicle {
     ids: PlantIds,
     scenario: ScenarioIds,
     cmd: CmdIds,
-    values: PlantValues,
     /// Share of the lumped gear × axle loss that is the gearbox's (fixed per gear).
     gear_loss_share: f64,
     /// Last road grade and its angle's sine and cosine.
@@ -230,7 +229,6 @@ impl Vehicle {
             ids,
             scenario,
             cmd,
-            values: PlantValues::default(),
             gear_loss_share: 0.5,
             grade_cache: (0.0, 0.0, 1.0),
             engine,
@@ -249,8 +247,10 @@ impl Vehicle {
         // Start in steady idle: the engine delivers what friction and auxiliaries take, so a
         // controller with external reset starts from equilibrium, not from zero torque.
         let w0 = v.engine.idle_speed_radps;
-        v.values.engine_torque = v.aux.torque(w0);
-        v.values.engine_indicated = v.engine.friction(w0) + v.aux.torque(w0);
+        let (t_aux, fr) = (v.aux.torque(w0), v.engine.friction(w0));
+        let b = v.bus.block_mut(SignalId(0), N_PLANT);
+        b[Slot::engine_torque as usize] = t_aux;
+        b[Slot::engine_indicated as usize] = fr + t_aux;
         v.publish(0.0, 0.0);
         Ok(v)
     }
@@ -414,66 +414,67 @@ impl Vehicle {
         h: f64,
     ) {
         let g = self.gearbox.gear();
-        let pv = &mut self.values;
-        pv.engine_torque = eout.torque_nm;
-        pv.engine_indicated = eout.indicated_nm;
-        pv.engine_max_torque = eout.max_torque_nm;
-        pv.fuel_rate = eout.fuel_kgps * 1e3;
-        pv.aux_torque = t_aux;
-        pv.clutch_capacity = cap;
-        pv.clutch_torque = t_clutch;
+        let fd = self.final_drive;
+        let b = self.bus.block_mut(SignalId(0), N_PLANT);
+        b[Slot::engine_torque as usize] = eout.torque_nm;
+        b[Slot::engine_indicated as usize] = eout.indicated_nm;
+        b[Slot::engine_max_torque as usize] = eout.max_torque_nm;
+        b[Slot::fuel_rate as usize] = eout.fuel_kgps * 1e3;
+        b[Slot::aux_torque as usize] = t_aux;
+        b[Slot::clutch_capacity as usize] = cap;
+        b[Slot::clutch_torque as usize] = t_clutch;
         // Torque out of the gearbox: the lumped coupling's output referred back through the
         // final drive.
-        pv.gb_out_torque = if g > 0 {
-            t_out / (self.final_drive.ratio * self.final_drive.efficiency)
+        b[Slot::gb_out_torque as usize] = if g > 0 {
+            t_out / (fd.ratio * fd.efficiency)
         } else {
             0.0
         };
-        pv.brake_torque = brake;
-        pv.aero_force = f_aero;
+        b[Slot::brake_torque as usize] = brake;
+        b[Slot::aero_force as usize] = f_aero;
         let v = self.driveline.speed(WHEEL) * self.wheel.radius_m;
         let a = (v - self.last_speed) / h;
         self.last_speed = v;
         self.publish(v, a);
     }
 
-    /// Publishes the measurements, as one block.
+    /// Publishes the state-derived measurements, in place in the plant's bus block, then the
+    /// overrides among them.
     #[inline]
     fn publish(&mut self, v: f64, a: f64) {
         let d = &self.driveline;
         let m = &self.meters;
-        let pv = &mut self.values;
         let we = d.speed(ENGINE);
         let w_in = d.speed(GB_IN);
         let ww = d.speed(WHEEL);
-        pv.engine_speed = we;
-        pv.engine_rpm = we * (1.0 / RPM_TO_RADPS);
-        pv.engine_temp = self.engine.state.temp_k;
-        pv.engine_running = if self.engine.state.running { 1.0 } else { 0.0 };
-        pv.fuel_mass = m.fuel_kg;
-        pv.engine_pos_work = m.engine_pos;
-        pv.engine_neg_work = m.engine_neg;
-        pv.aux_work = m.aux;
-        pv.clutch_slip = we - w_in;
-        pv.clutch_state = d.friction_state(0).code();
-        pv.clutch_loss = m.clutch;
-        pv.gear = self.gearbox.gear() as f64;
-        pv.gb_in_speed = w_in;
-        pv.gb_out_speed = ww * self.final_drive.ratio;
-        pv.gb_loss = m.gearbox;
-        pv.fd_loss = m.final_drive;
-        pv.wheel_speed = ww;
-        pv.brake_work = m.brakes;
-        pv.speed = v;
-        pv.speed_kmh = v * 3.6;
-        pv.accel = a;
-        pv.distance = m.distance_m;
-        pv.aero_work = m.aero;
-        pv.rolling_work = m.rolling;
-        pv.grade_work = m.grade;
-        pv.kinetic = d.kinetic_energy();
-        let block = pv.to_array();
-        self.bus.set_block(SignalId(0), &block);
+        let b = self.bus.block_mut(SignalId(0), N_PLANT);
+        b[Slot::engine_speed as usize] = we;
+        b[Slot::engine_rpm as usize] = we * (1.0 / RPM_TO_RADPS);
+        b[Slot::engine_temp as usize] = self.engine.state.temp_k;
+        b[Slot::engine_running as usize] = if self.engine.state.running { 1.0 } else { 0.0 };
+        b[Slot::fuel_mass as usize] = m.fuel_kg;
+        b[Slot::engine_pos_work as usize] = m.engine_pos;
+        b[Slot::engine_neg_work as usize] = m.engine_neg;
+        b[Slot::aux_work as usize] = m.aux;
+        b[Slot::clutch_slip as usize] = we - w_in;
+        b[Slot::clutch_state as usize] = d.friction_state(0).code();
+        b[Slot::clutch_loss as usize] = m.clutch;
+        b[Slot::gear as usize] = self.gearbox.gear() as f64;
+        b[Slot::gb_in_speed as usize] = w_in;
+        b[Slot::gb_out_speed as usize] = ww * self.final_drive.ratio;
+        b[Slot::gb_loss as usize] = m.gearbox;
+        b[Slot::fd_loss as usize] = m.final_drive;
+        b[Slot::wheel_speed as usize] = ww;
+        b[Slot::brake_work as usize] = m.brakes;
+        b[Slot::speed as usize] = v;
+        b[Slot::speed_kmh as usize] = v * 3.6;
+        b[Slot::accel as usize] = a;
+        b[Slot::distance as usize] = m.distance_m;
+        b[Slot::aero_work as usize] = m.aero;
+        b[Slot::rolling_work as usize] = m.rolling;
+        b[Slot::grade_work as usize] = m.grade;
+        b[Slot::kinetic as usize] = d.kinetic_energy();
+        self.bus.apply_overrides(SignalId(0), N_PLANT);
     }
 
     /// Puts the vehicle in gear `g` with the clutch locked at wheel speed `v` m/s (for tests

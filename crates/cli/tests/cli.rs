@@ -1,0 +1,297 @@
+//! The `drivelab` binary as a user runs it: the main job, listings, and bad input.
+
+use assert_cmd::Command;
+use std::path::Path;
+
+const BUS: &str = include_str!("../../../data/presets/city-bus.toml");
+
+fn drivelab() -> Command {
+    Command::cargo_bin("drivelab").unwrap()
+}
+
+fn stderr_of(args: &[&str]) -> String {
+    let out = drivelab().args(args).output().unwrap();
+    assert!(!out.status.success(), "{args:?} must fail");
+    assert_ne!(out.status.code(), Some(101), "{args:?} panicked");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn run_writes_summary_with_the_stable_keys_and_a_trace() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = drivelab()
+        .args(["run", "--cycle", "ny_bus", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("fuel") && stdout.contains("l/100 km") && stdout.contains("residual"),
+        "{stdout}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "vehicle",
+        "cycle",
+        "step_s",
+        "duration_s",
+        "distance_km",
+        "average_speed_kmh",
+        "fuel_kg",
+        "fuel_l_per_100km",
+        "co2_g_per_km",
+        "gearshifts",
+        "gearshifts_per_100km",
+        "trace_rmse_kmh",
+        "trace_max_error_kmh",
+        "sim_steps",
+        "wall_time_s",
+        "realtime_factor",
+        "energy_kwh",
+    ] {
+        assert!(s.get(k).is_some(), "summary.json lacks {k}");
+    }
+    for k in [
+        "engine_positive",
+        "aero",
+        "rolling",
+        "grade",
+        "brakes",
+        "driveline_losses",
+        "auxiliaries",
+        "kinetic_change",
+        "residual",
+    ] {
+        assert!(s["energy_kwh"].get(k).is_some(), "energy_kwh lacks {k}");
+    }
+    assert_eq!(s["vehicle"], "city-bus");
+    assert_eq!(s["sim_steps"], 600_000);
+    let residual = s["energy_kwh"]["residual"].as_f64().unwrap().abs();
+    assert!(residual < 1e-3 * s["energy_kwh"]["engine_positive"].as_f64().unwrap());
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.starts_with("time_s,") && header.contains("Engine_Speed_rpm"),
+        "{header}"
+    );
+    assert_eq!(csv.lines().count(), 1 + 6001, "600 s at 10 Hz plus t = 0");
+}
+
+#[test]
+fn record_selects_signals_and_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r");
+    drivelab()
+        .args([
+            "run",
+            "--quiet",
+            "--cycle",
+            "bac_arterial",
+            "--record",
+            "Engine_Speed_rpm,Gearbox_Gear_1",
+            "--record-hz",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 292);
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .starts_with("time_s,Engine_Speed_rpm,Gearbox_Gear_1"));
+}
+
+#[test]
+fn lists_presets_cycles_and_signals() {
+    let o = drivelab().args(["list", "cycles"]).output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    for c in [
+        "manhattan_bus",
+        "ny_bus",
+        "orange_county_bus",
+        "cbd14",
+        "hd_udds",
+        "udds",
+        "hwfet",
+        "wltc_class3b",
+    ] {
+        assert!(s.contains(c), "{c} missing");
+    }
+    let o = drivelab().args(["list", "signals"]).output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains("Engine_Speed_radps")
+            && s.contains("EngineCmd_Torque_Nm")
+            && s.contains("Clutch_SlipSpeed_radps")
+    );
+    let o = drivelab().args(["list", "presets"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("city-bus"));
+}
+
+#[test]
+fn check_accepts_the_preset_file() {
+    drivelab()
+        .args(["check", "../../data/presets/city-bus.toml"])
+        .assert()
+        .success();
+}
+
+#[test]
+fn bad_vehicle_files_name_file_line_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let f = write(
+        d,
+        "typo.toml",
+        &BUS.replace("cda_m2 = 5.6", "cdaa_m2 = 5.6"),
+    );
+    let e = stderr_of(&["check", &f]);
+    assert!(
+        e.contains("typo.toml")
+            && e.contains("line 15")
+            && e.contains("cdaa_m2")
+            && e.contains("cda_m2"),
+        "{e}"
+    );
+    let f = write(
+        d,
+        "unit.toml",
+        &BUS.replace("mass_kg = 14000.0", "mass_t = 14.0"),
+    );
+    let e = stderr_of(&["check", &f]);
+    assert!(
+        e.contains("unit.toml") && e.contains("mass_t") && e.contains("`mass_kg`"),
+        "{e}"
+    );
+    let f = write(
+        d,
+        "type.toml",
+        &BUS.replace("ratio = 4.7", "ratio = \"4.7\""),
+    );
+    let e = stderr_of(&["check", &f]);
+    assert!(
+        e.contains("type.toml") && e.contains("ratio") && e.contains("line"),
+        "{e}"
+    );
+    let f = write(
+        d,
+        "axis.toml",
+        &BUS.replace(
+            "speed_rpm = [0, 600, 900, 1100, 1200, 1500,",
+            "speed_rpm = [0, 600, 900, 1100, 1000, 1500,",
+        ),
+    );
+    let e = stderr_of(&["check", &f]);
+    assert!(
+        e.contains("axis.toml:")
+            && e.contains("engine.exhaust_brake")
+            && e.contains("strictly increasing"),
+        "{e}"
+    );
+    let f = write(
+        d,
+        "range.toml",
+        &BUS.replace("mass_kg = 14000.0", "mass_kg = -5.0"),
+    );
+    let e = stderr_of(&["run", "--vehicle", &f]);
+    assert!(
+        e.contains("chassis.mass_kg = -5") && e.contains("expected"),
+        "{e}"
+    );
+    let e = stderr_of(&["run", "--vehicle", "no-such-bus"]);
+    assert!(e.contains("no-such-bus") && e.contains("city-bus"), "{e}");
+}
+
+#[test]
+fn bad_cycles_name_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let f = write(d, "cell.csv", "time_s,speed_kmh\n0,0\n1,5\n2,fast\n");
+    let e = stderr_of(&["run", "--cycle", &f]);
+    assert!(
+        e.contains("cell.csv")
+            && e.contains("line 4")
+            && e.contains("speed_kmh")
+            && e.contains("`fast`"),
+        "{e}"
+    );
+    let f = write(d, "back.csv", "time_s,speed_kmh\n0,0\n5,5\n4,6\n");
+    let e = stderr_of(&["run", "--cycle", &f]);
+    assert!(
+        e.contains("back.csv") && e.contains("line 4") && e.contains("time must increase"),
+        "{e}"
+    );
+    let f = write(d, "head.csv", "t,v\n0,0\n5,5\n");
+    let e = stderr_of(&["run", "--cycle", &f]);
+    assert!(
+        e.contains("head.csv") && e.contains("time_s,speed_kmh"),
+        "{e}"
+    );
+}
+
+#[test]
+fn bad_flags_are_refused_with_a_reason() {
+    let e = stderr_of(&["run", "--step-ms", "0"]);
+    assert!(e.contains("step") && e.contains("(0, 100] ms"), "{e}");
+    let e = stderr_of(&["run", "--override", "Engine_Speed_rpn=5"]);
+    assert!(
+        e.contains("Engine_Speed_rpn") && e.contains("Engine_Speed_rpm"),
+        "{e}"
+    );
+    let e = stderr_of(&["run", "--override", "Road_Grade_pct"]);
+    assert!(e.contains("NAME=VALUE"), "{e}");
+    let e = stderr_of(&["run", "--record", "Nope_Signal_rpm"]);
+    assert!(e.contains("Nope_Signal_rpm"), "{e}");
+}
+
+#[test]
+fn an_override_changes_the_physics() {
+    let dir = tempfile::tempdir().unwrap();
+    let flat = dir.path().join("flat");
+    let hill = dir.path().join("hill");
+    drivelab()
+        .args([
+            "run",
+            "--quiet",
+            "--cycle",
+            "ny_bus",
+            "--out",
+            flat.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    drivelab()
+        .args([
+            "run",
+            "--quiet",
+            "--cycle",
+            "ny_bus",
+            "--override",
+            "Road_Grade_pct=2",
+            "--out",
+            hill.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let read = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p.join("summary.json")).unwrap()).unwrap()
+    };
+    let (f, h) = (read(&flat), read(&hill));
+    assert!(
+        h["fuel_kg"].as_f64().unwrap() > 1.1 * f["fuel_kg"].as_f64().unwrap(),
+        "a 2 % climb costs fuel"
+    );
+    assert!(h["energy_kwh"]["grade"].as_f64().unwrap() > 0.0);
+}
