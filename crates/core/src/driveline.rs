@@ -281,6 +281,13 @@ impl Driveline {
     /// no bounds checks); unused slots hold a unit inertia at rest with open couplings and no
     /// torque, so they stay at rest and add nothing to any balance.
     pub fn step(&mut self, input: &StepInput, h: f64) -> StepResult {
+        let mut res = StepResult::default();
+        self.step_into(input, h, &mut res);
+        res
+    }
+
+    /// As [`Driveline::step`], writing the result into `res` (no copy of the result).
+    pub fn step_into(&mut self, input: &StepInput, h: f64, res: &mut StepResult) {
         let mut cmode = [CMode::Torque(0.0); MAX_BODIES];
         let mut newly_locked = [false; MAX_BODIES];
         for k in 0..MAX_BODIES - 1 {
@@ -323,11 +330,10 @@ impl Driveline {
         }
 
         let mut w_end = [0.0; MAX_BODIES];
-        let mut res = StepResult::default();
         let mut iterations = 0;
         for _ in 0..12 {
             iterations += 1;
-            self.solve_islands(input, h, &cmode, &gmode, &mut w_end, &mut res);
+            self.solve_islands(input, h, &cmode, &gmode, &mut w_end, res);
             let mut changed = false;
             for k in 0..MAX_BODIES - 1 {
                 if let Coupling::Friction { kinetic, static_ } = input.couplings[k] {
@@ -439,7 +445,6 @@ impl Driveline {
                 self.speed[k] = self.speed[k + 1];
             }
         }
-        res
     }
 
     /// Solves every island for its end speeds under the given modes.

@@ -190,6 +190,49 @@ impl Table1D {
     }
 }
 
+/// `N` curves over one shared axis, looked up together (one search for all of them).
+///
+/// Built from separate clamped tables by resampling onto the union of their axes, which is
+/// exact: each curve is linear between its own points, and those are among the union's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurveSet<const N: usize> {
+    xs: Vec<f64>,
+    inv_dx: Vec<f64>,
+    ys: Vec<[f64; N]>,
+    hint: Cell<usize>,
+}
+
+impl<const N: usize> CurveSet<N> {
+    /// Merges clamped tables onto the union of their axes.
+    pub fn merge(tables: [&Table1D; N]) -> Self {
+        let mut xs: Vec<f64> = tables.iter().flat_map(|t| t.xs.iter().copied()).collect();
+        xs.sort_by(f64::total_cmp);
+        xs.dedup();
+        if xs.len() < 2 {
+            xs.push(xs.first().copied().unwrap_or(0.0) + 1.0);
+        }
+        let ys = xs
+            .iter()
+            .map(|&x| std::array::from_fn(|k| tables[k].eval(x)))
+            .collect();
+        Self {
+            inv_dx: inverse_widths(&xs),
+            xs,
+            ys,
+            hint: Cell::new(0),
+        }
+    }
+
+    /// All `N` values at `x` (held at the ends).
+    #[inline]
+    pub fn eval(&self, x: f64) -> [f64; N] {
+        let (i, f) = locate(&self.xs, &self.inv_dx, x, &self.hint);
+        let f = f.clamp(0.0, 1.0);
+        let (a, b) = (&self.ys[i], &self.ys[i + 1]);
+        std::array::from_fn(|k| a[k] + f * (b[k] - a[k]))
+    }
+}
+
 /// `z = f(x, y)` by bilinear interpolation on a rectilinear grid; `values[i][j]` is at
 /// `(x_i, y_j)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -371,6 +414,24 @@ mod tests {
     }
 
     proptest! {
+        /// A merged curve set returns exactly what its separate clamped tables return.
+        #[test]
+        fn curve_set_equals_its_tables(
+            a in proptest::collection::vec(-1e3f64..1e3, 2..8),
+            b in proptest::collection::vec(-1e3f64..1e3, 2..8),
+            off in -3.0f64..3.0,
+            qs in proptest::collection::vec(-10.0f64..20.0, 1..30),
+        ) {
+            let ta = Table1D::new("a", (0..a.len()).map(|i| i as f64).collect(), a.clone(), Extrapolation::Clamp).unwrap();
+            let tb = Table1D::new("b", (0..b.len()).map(|i| off + 1.7 * i as f64).collect(), b.clone(), Extrapolation::Clamp).unwrap();
+            let set = CurveSet::merge([&ta, &tb]);
+            for q in qs {
+                let [va, vb] = set.eval(q);
+                prop_assert!((va - ta.eval(q)).abs() < 1e-9 * (1.0 + va.abs()));
+                prop_assert!((vb - tb.eval(q)).abs() < 1e-9 * (1.0 + vb.abs()));
+            }
+        }
+
         /// Inside its axis a clamped table never leaves the range of its values.
         #[test]
         fn interpolation_stays_within_neighbouring_values(

@@ -39,7 +39,7 @@
 //! stops it (fuel off, only friction remains).
 
 use drivelab_core::lag::{lag_gain, CachedLagGain};
-use drivelab_core::table::{Extrapolation, Table1D, Table2D};
+use drivelab_core::table::{CurveSet, Extrapolation, Table1D, Table2D};
 use drivelab_core::units::RPM_TO_RADPS;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
@@ -168,7 +168,8 @@ pub struct Engine {
     friction: Table1D,
     exhaust_brake: Table1D,
     tau: Table1D,
-    instant: Table1D,
+    /// Full load, friction and instant torque over one speed axis (one look-up per step).
+    curves: CurveSet<3>,
     /// Fuel map over (rad/s, N·m) in kg/s.
     fuel: Table2D,
     thermal: ThermalParams,
@@ -287,7 +288,9 @@ impl EngineParams {
         ] {
             check_min(&format!("engine.thermal.{n}"), v, 0.0, false)?;
         }
+        let curves = CurveSet::merge([&full_load, &friction, &instant]);
         Ok(Engine {
+            curves,
             inertia_kgm2: self.inertia_kgm2,
             idle_speed_radps: self.idle_speed_rpm * RPM_TO_RADPS,
             stall_speed: self.stall_speed_rpm * RPM_TO_RADPS,
@@ -297,7 +300,6 @@ impl EngineParams {
             friction,
             exhaust_brake,
             tau: tau.clone(),
-            instant,
             fuel,
             thermal: th.clone(),
             thermal_gain: CachedLagGain::default(),
@@ -334,8 +336,7 @@ impl Engine {
 
     /// Advances the engine over a step of `h` at speed `w` (rad/s, start of step).
     pub fn step(&mut self, cmd: &EngineCmd, w: f64, h: f64) -> EngineOut {
-        let fr = self.friction.eval(w);
-        let tmax = self.full_load.eval(w);
+        let [tmax, fr, inst_max] = self.curves.eval(w);
         let st = &mut self.state;
         // Start / stop / stall.
         if !cmd.ignition {
@@ -370,7 +371,6 @@ impl Engine {
             };
         }
         let req = (cmd.torque_nm - fr).clamp(-fr, tmax.max(-fr));
-        let inst_max = self.instant.eval(w);
         let inst = req.min(inst_max);
         let dyn_req = req - inst;
         st.dyn_torque_nm = if dyn_req > st.dyn_torque_nm {

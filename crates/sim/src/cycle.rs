@@ -126,19 +126,78 @@ impl DriveCycle {
     }
 }
 
-/// A monotone look-up position in a cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// A monotone look-up position in a cycle, caching its current segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cursor {
     i: usize,
+    /// Current segment `[t0, t1)` with its start values and slopes (empty when unset).
+    seg: Segment,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Segment {
+    t0: f64,
+    t1: f64,
+    v0: f64,
+    dv: f64,
+    g0: f64,
+    dg: f64,
+}
+
+impl Default for Cursor {
+    fn default() -> Self {
+        Self {
+            i: 0,
+            seg: Segment {
+                t0: f64::INFINITY,
+                t1: f64::NEG_INFINITY,
+                v0: 0.0,
+                dv: 0.0,
+                g0: 0.0,
+                dg: 0.0,
+            },
+        }
+    }
 }
 
 impl Cursor {
+    /// Speed and grade at `t` inside the cached segment, or `None`.
+    #[inline(always)]
+    fn cached(&self, t: f64) -> Option<(f64, f64)> {
+        let s = &self.seg;
+        if t >= s.t0 && t < s.t1 {
+            let d = t - s.t0;
+            Some((s.v0 + d * s.dv, s.g0 + d * s.dg))
+        } else {
+            None
+        }
+    }
+
+    /// Looks the segment of `t` up and caches it (ends of the schedule hold their values).
+    fn refill(&mut self, c: &DriveCycle, t: f64) -> (f64, f64) {
+        self.seek(c, t);
+        let i = self.i;
+        let k = c.inv_dt[i];
+        self.seg = Segment {
+            t0: c.time[i],
+            t1: c.time[i + 1],
+            v0: c.speed[i],
+            dv: (c.speed[i + 1] - c.speed[i]) * k,
+            g0: c.grade_pct[i],
+            dg: (c.grade_pct[i + 1] - c.grade_pct[i]) * k,
+        };
+        // Before the first point or after the last, hold the end values (the cache covers
+        // only the segment's interior, so those times always come here).
+        let f = ((t - c.time[i]) * k).clamp(0.0, 1.0);
+        let v = c.speed[i] + f * (c.speed[i + 1] - c.speed[i]);
+        let g = c.grade_pct[i] + f * (c.grade_pct[i + 1] - c.grade_pct[i]);
+        (v, g)
+    }
+
     /// Speed only at `t` (the driver's look-ahead), moving the cursor.
     #[inline]
     pub fn speed_at(&mut self, c: &DriveCycle, t: f64) -> f64 {
-        self.seek(c, t);
-        let f = ((t - c.time[self.i]) * c.inv_dt[self.i]).clamp(0.0, 1.0);
-        c.speed[self.i] + f * (c.speed[self.i + 1] - c.speed[self.i])
+        self.at(c, t).0
     }
 
     #[inline]
@@ -155,11 +214,10 @@ impl Cursor {
     /// Speed and grade at `t`, moving the cursor forwards (or back, if `t` went back).
     #[inline]
     pub fn at(&mut self, c: &DriveCycle, t: f64) -> (f64, f64) {
-        self.seek(c, t);
-        let f = ((t - c.time[self.i]) * c.inv_dt[self.i]).clamp(0.0, 1.0);
-        let v = c.speed[self.i] + f * (c.speed[self.i + 1] - c.speed[self.i]);
-        let g = c.grade_pct[self.i] + f * (c.grade_pct[self.i + 1] - c.grade_pct[self.i]);
-        (v, g)
+        match self.cached(t) {
+            Some(vg) => vg,
+            None => self.refill(c, t),
+        }
     }
 }
 
@@ -178,5 +236,33 @@ mod tests {
         assert_eq!(cur.at(&c, 15.0).0, 5.0);
         assert_eq!(cur.at(&c, 2.0).0, 2.0);
         assert_eq!(cur.at(&c, 30.0).0, 0.0);
+        assert_eq!(cur.at(&c, -5.0).0, 0.0);
+    }
+
+    /// The cached-segment path gives what a fresh look-up gives, forwards and backwards.
+    #[test]
+    fn cursor_cache_matches_fresh_lookups() {
+        let c = DriveCycle::new(
+            "c",
+            vec![0.0, 1.0, 2.5, 4.0],
+            vec![0.0, 3.0, 1.0, 1.0],
+            vec![0.0, 2.0, -1.0, 0.0],
+        )
+        .unwrap();
+        let mut cur = Cursor::default();
+        let mut t = -1.0;
+        while t < 5.0 {
+            let mut fresh = Cursor::default();
+            let (a, b) = (cur.at(&c, t), fresh.at(&c, t));
+            assert!(
+                (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12,
+                "t={t}: {a:?} vs {b:?}"
+            );
+            t += 0.01;
+        }
+        for &t in &[3.0, 0.5, 2.6, -0.5, 4.5, 1.2] {
+            let mut fresh = Cursor::default();
+            assert_eq!(cur.at(&c, t), fresh.at(&c, t));
+        }
     }
 }

@@ -150,6 +150,7 @@ pub struct Vehicle {
     pub driveline: Driveline,
     pub meters: Meters,
     last_speed: f64,
+    step_result: drivelab_core::driveline::StepResult,
 }
 
 impl std::fmt::Debug for Vehicle {
@@ -242,6 +243,7 @@ impl Vehicle {
             driveline,
             meters: Meters::default(),
             last_speed: 0.0,
+            step_result: Default::default(),
         };
         v.bus.set(v.cmd.ignition, 1.0);
         // Start in steady idle: the engine delivers what friction and auxiliaries take, so a
@@ -351,7 +353,9 @@ impl Vehicle {
         };
 
         // Integrate; speeds come back.
-        let res = self.driveline.step(&inp, h);
+        let res = &mut self.step_result;
+        self.driveline.step_into(&inp, h, res);
+        let res = *res;
 
         // Energy meters from the step's exact works.
         let we_mid = 0.5 * (w_e + self.driveline.speed(ENGINE));
