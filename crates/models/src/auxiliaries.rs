@@ -5,6 +5,7 @@
 //! below it the load tapers linearly to zero at standstill, so a stopped or cranking engine is
 //! not asked for power it cannot turn.
 
+use drivelab_core::units::{NewtonMeters, RadPerSec};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -54,14 +55,15 @@ impl AuxiliariesParams {
 impl Auxiliaries {
     /// Load torque on the engine shaft at `w` rad/s (≥ 0); zero at standstill.
     #[inline]
-    pub fn torque(&self, w: f64) -> f64 {
-        if w <= 0.0 {
+    pub fn torque(&self, w: RadPerSec) -> NewtonMeters {
+        let w = w.0;
+        NewtonMeters(if w <= 0.0 {
             0.0
         } else if w < self.min_speed {
             (self.torque_nm + self.power_w / self.min_speed) * w / self.min_speed
         } else {
             self.torque_nm + self.power_w / w
-        }
+        })
     }
 }
 
@@ -78,9 +80,9 @@ mod tests {
         }
         .build()
         .unwrap();
-        let w = 100.0;
-        assert!(((a.torque(w) - 10.0) * w - 5000.0).abs() < 1e-9);
-        assert_eq!(a.torque(0.0), 0.0);
-        assert!(a.torque(1.0) < a.torque(40.0));
+        let w = RadPerSec(100.0);
+        assert!(((a.torque(w).0 - 10.0) * w.0 - 5000.0).abs() < 1e-9);
+        assert_eq!(a.torque(RadPerSec(0.0)), NewtonMeters(0.0));
+        assert!(a.torque(RadPerSec(1.0)) < a.torque(RadPerSec(40.0)));
     }
 }

@@ -5,6 +5,7 @@
 //! in N·m (the ECU maps the pedal to it); it is limited to `[0, max_torque_nm]`, the brakes'
 //! physical capacity.
 
+use drivelab_core::units::NewtonMeters;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -21,7 +22,7 @@ pub struct BrakesParams {
 /// The runtime brakes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Brakes {
-    pub max_torque_nm: f64,
+    pub max_torque: NewtonMeters,
 }
 
 impl BrakesParams {
@@ -29,7 +30,7 @@ impl BrakesParams {
     pub fn build(&self) -> Result<Brakes, CoreError> {
         check_min("brakes.max_torque_nm", self.max_torque_nm, 0.0, false)?;
         Ok(Brakes {
-            max_torque_nm: self.max_torque_nm,
+            max_torque: NewtonMeters(self.max_torque_nm),
         })
     }
 }
@@ -37,7 +38,7 @@ impl BrakesParams {
 impl Brakes {
     /// Friction capacity for a commanded torque.
     #[inline]
-    pub fn capacity(&self, cmd_nm: f64) -> f64 {
-        cmd_nm.clamp(0.0, self.max_torque_nm)
+    pub fn capacity(&self, cmd: NewtonMeters) -> NewtonMeters {
+        NewtonMeters(cmd.0.clamp(0.0, self.max_torque.0))
     }
 }

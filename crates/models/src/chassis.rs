@@ -11,6 +11,7 @@
 //! Rotating masses enter through the reflected inertias of the driveline bodies, not through a
 //! mass factor.
 
+use drivelab_core::units::{MetersPerSecond, Newtons};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -92,36 +93,32 @@ pub fn grade_angle(grade_pct: f64) -> f64 {
 }
 
 impl Chassis {
-    /// Aerodynamic drag force, N (opposes `v`).
+    /// Aerodynamic drag force (opposes `v`).
     #[inline]
-    pub fn aero_force(&self, v: f64) -> f64 {
-        0.5 * self.air_density * self.cda_m2 * v * v.abs()
+    pub fn aero_force(&self, v: MetersPerSecond) -> Newtons {
+        Newtons(0.5 * self.air_density * self.cda_m2 * v.0 * v.0.abs())
     }
-    /// Grade force for road angle `alpha`, N (positive uphill resists forward motion).
+    /// Grade force for road angle `alpha` (rad; positive uphill resists forward motion).
     #[inline]
-    pub fn grade_force(&self, alpha: f64) -> f64 {
-        self.mass_kg * self.gravity * alpha.sin()
+    pub fn grade_force(&self, alpha: f64) -> Newtons {
+        self.grade_force_sin(alpha.sin())
     }
-    /// Grade force from the road angle's sine, N.
+    /// Grade force from the road angle's sine.
     #[inline]
-    pub fn grade_force_sin(&self, sin_alpha: f64) -> f64 {
-        self.mass_kg * self.gravity * sin_alpha
+    pub fn grade_force_sin(&self, sin_alpha: f64) -> Newtons {
+        Newtons(self.mass_kg * self.gravity * sin_alpha)
     }
-    /// Rolling resistance from the road angle's cosine, N.
+    /// Rolling resistance magnitude from the road angle's cosine (applied as ground
+    /// friction).
     #[inline]
-    pub fn rolling_force_cos(&self, v: f64, cos_alpha: f64) -> f64 {
-        (self.rolling_coeff + self.rolling_speed_coeff * v.abs())
-            * self.mass_kg
-            * self.gravity
-            * cos_alpha
+    pub fn rolling_force_cos(&self, v: MetersPerSecond, cos_alpha: f64) -> Newtons {
+        let f = self.rolling_coeff + self.rolling_speed_coeff * v.0.abs();
+        Newtons(f * self.mass_kg * self.gravity * cos_alpha)
     }
-    /// Rolling resistance magnitude at speed `v`, N (applied as ground friction).
+    /// Rolling resistance magnitude at speed `v` on road angle `alpha` (rad).
     #[inline]
-    pub fn rolling_force(&self, v: f64, alpha: f64) -> f64 {
-        (self.rolling_coeff + self.rolling_speed_coeff * v.abs())
-            * self.mass_kg
-            * self.gravity
-            * alpha.cos()
+    pub fn rolling_force(&self, v: MetersPerSecond, alpha: f64) -> Newtons {
+        self.rolling_force_cos(v, alpha.cos())
     }
 }
 
@@ -141,10 +138,10 @@ mod tests {
         }
         .build()
         .unwrap();
-        assert!((c.aero_force(10.0) - 336.0).abs() < 1e-9);
-        assert!((c.aero_force(-10.0) + 336.0).abs() < 1e-9);
+        assert!((c.aero_force(MetersPerSecond(10.0)).0 - 336.0).abs() < 1e-9);
+        assert!((c.aero_force(MetersPerSecond(-10.0)).0 + 336.0).abs() < 1e-9);
         let a = grade_angle(10.0);
-        assert!((c.grade_force(a) - 14000.0 * 9.82 * 0.1 / (1.01f64).sqrt()).abs() < 1e-6);
-        assert!((c.rolling_force(3.0, 0.0) - 687.4).abs() < 1e-9);
+        assert!((c.grade_force(a).0 - 14000.0 * 9.82 * 0.1 / (1.01f64).sqrt()).abs() < 1e-6);
+        assert!((c.rolling_force(MetersPerSecond(3.0), 0.0).0 - 687.4).abs() < 1e-9);
     }
 }

@@ -13,6 +13,7 @@
 //! (`drivelab_core::driveline`), which decides lock and slip per step with the exact
 //! end-of-step lock test, so this module only turns a command into capacities.
 
+use drivelab_core::units::{KgM2, NewtonMeters};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -38,9 +39,9 @@ fn one() -> f64 {
 /// The runtime clutch.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Clutch {
-    pub max_torque_nm: f64,
+    pub max_torque: NewtonMeters,
     pub static_factor: f64,
-    pub disc_inertia_kgm2: f64,
+    pub disc_inertia: KgM2,
 }
 
 impl ClutchParams {
@@ -55,9 +56,9 @@ impl ClutchParams {
             false,
         )?;
         Ok(Clutch {
-            max_torque_nm: self.max_torque_nm,
+            max_torque: NewtonMeters(self.max_torque_nm),
             static_factor: self.static_factor,
-            disc_inertia_kgm2: self.disc_inertia_kgm2,
+            disc_inertia: KgM2(self.disc_inertia_kgm2),
         })
     }
 }
@@ -66,9 +67,9 @@ impl Clutch {
     /// Kinetic and static capacity for an engagement command in `[0, 1]` (clamped: the
     /// command is an actuator position, physically bounded).
     #[inline]
-    pub fn capacity(&self, engagement: f64) -> (f64, f64) {
+    pub fn capacity(&self, engagement: f64) -> (NewtonMeters, NewtonMeters) {
         let c = engagement.clamp(0.0, 1.0);
-        let kin = c * self.max_torque_nm;
+        let kin = self.max_torque * c;
         (kin, kin * self.static_factor)
     }
 }
@@ -86,10 +87,10 @@ mod tests {
         }
         .build()
         .unwrap();
-        assert_eq!(c.capacity(0.0), (0.0, 0.0));
+        assert_eq!(c.capacity(0.0), (NewtonMeters(0.0), NewtonMeters(0.0)));
         let (k, s) = c.capacity(0.5);
-        assert_eq!(k, 1000.0);
-        assert!((s - 1200.0).abs() < 1e-9);
+        assert_eq!(k, NewtonMeters(1000.0));
+        assert!((s.0 - 1200.0).abs() < 1e-9);
         assert!(ClutchParams {
             max_torque_nm: 2000.0,
             static_factor: 0.9,

@@ -40,7 +40,7 @@
 
 use drivelab_core::lag::{lag_gain, CachedLagGain};
 use drivelab_core::table::{CurveSet, Extrapolation, Table1D, Table2D};
-use drivelab_core::units::RPM_TO_RADPS;
+use drivelab_core::units::{KgM2, KgPerSec, NewtonMeters, RadPerSec, Seconds, RPM_TO_RADPS};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -122,8 +122,8 @@ fn default_starter_nm() -> f64 {
 /// Commands to the engine for one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EngineCmd {
-    /// Requested indicated torque (above motoring), N·m; 0 is fuel cut.
-    pub torque_nm: f64,
+    /// Requested indicated torque (above motoring); 0 is fuel cut.
+    pub torque: NewtonMeters,
     /// Ignition on.
     pub ignition: bool,
     /// Exhaust brake requested (acts under fuel cut only).
@@ -133,16 +133,29 @@ pub struct EngineCmd {
 /// What the engine delivers over one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EngineOut {
-    /// Net torque at the flywheel, N·m.
-    pub torque_nm: f64,
-    /// Indicated torque delivered (net + friction, before the exhaust brake), N·m.
-    pub indicated_nm: f64,
-    /// Fuel mass flow, kg/s.
-    pub fuel_kgps: f64,
-    /// Full-load torque at this speed, N·m.
-    pub max_torque_nm: f64,
-    /// Motoring friction at this speed, N·m (≥ 0).
-    pub friction_nm: f64,
+    /// Net torque at the flywheel.
+    pub torque: NewtonMeters,
+    /// Indicated torque delivered (net + friction, before the exhaust brake).
+    pub indicated: NewtonMeters,
+    /// Fuel mass flow.
+    pub fuel: KgPerSec,
+    /// Full-load torque at this speed.
+    pub max_torque: NewtonMeters,
+    /// Motoring friction at this speed (≥ 0).
+    pub friction: NewtonMeters,
+}
+
+impl EngineOut {
+    #[inline]
+    fn new(torque: f64, indicated: f64, fuel: f64, max_torque: f64, friction: f64) -> Self {
+        Self {
+            torque: NewtonMeters(torque),
+            indicated: NewtonMeters(indicated),
+            fuel: KgPerSec(fuel),
+            max_torque: NewtonMeters(max_torque),
+            friction: NewtonMeters(friction),
+        }
+    }
 }
 
 /// The integrated state of the engine.
@@ -159,8 +172,8 @@ pub struct EngineState {
 /// The runtime engine model.
 #[derive(Debug, Clone)]
 pub struct Engine {
-    pub inertia_kgm2: f64,
-    pub idle_speed_radps: f64,
+    pub inertia: KgM2,
+    pub idle_speed: RadPerSec,
     stall_speed: f64,
     start_speed: f64,
     starter_torque: f64,
@@ -291,8 +304,8 @@ impl EngineParams {
         let curves = CurveSet::merge([&full_load, &friction, &instant]);
         Ok(Engine {
             curves,
-            inertia_kgm2: self.inertia_kgm2,
-            idle_speed_radps: self.idle_speed_rpm * RPM_TO_RADPS,
+            inertia: KgM2(self.inertia_kgm2),
+            idle_speed: RadPerSec::from_rpm(self.idle_speed_rpm),
             stall_speed: self.stall_speed_rpm * RPM_TO_RADPS,
             start_speed: self.start_speed_rpm * RPM_TO_RADPS,
             starter_torque: self.starter_torque_nm,
@@ -314,28 +327,29 @@ impl EngineParams {
 }
 
 impl Engine {
-    /// Full-load net torque at `w` rad/s.
+    /// Full-load net torque at `w`.
     #[inline]
-    pub fn max_torque(&self, w: f64) -> f64 {
-        self.full_load.eval(w)
+    pub fn max_torque(&self, w: RadPerSec) -> NewtonMeters {
+        NewtonMeters(self.full_load.eval(w.0))
     }
-    /// Motoring friction at `w` rad/s (≥ 0).
+    /// Motoring friction at `w` (≥ 0).
     #[inline]
-    pub fn friction(&self, w: f64) -> f64 {
-        self.friction.eval(w)
+    pub fn friction(&self, w: RadPerSec) -> NewtonMeters {
+        NewtonMeters(self.friction.eval(w.0))
     }
-    /// Fuel flow at a fuelled operating point, kg/s.
+    /// Fuel flow at a fuelled operating point of net torque `t`.
     #[inline]
-    pub fn fuel_rate(&self, w: f64, torque_nm: f64) -> f64 {
-        self.fuel.eval(w, torque_nm).max(0.0)
+    pub fn fuel_rate(&self, w: RadPerSec, t: NewtonMeters) -> KgPerSec {
+        KgPerSec(self.fuel.eval(w.0, t.0).max(0.0))
     }
     /// The full-load curve (speed axis in rad/s).
     pub fn full_load_curve(&self) -> &Table1D {
         &self.full_load
     }
 
-    /// Advances the engine over a step of `h` at speed `w` (rad/s, start of step).
-    pub fn step(&mut self, cmd: &EngineCmd, w: f64, h: f64) -> EngineOut {
+    /// Advances the engine over a step of `h` at speed `w` (start of step).
+    pub fn step(&mut self, cmd: &EngineCmd, w: RadPerSec, h: Seconds) -> EngineOut {
+        let (w, h) = (w.0, h.0);
         let [tmax, fr, inst_max] = self.curves.eval(w);
         let st = &mut self.state;
         // Start / stop / stall.
@@ -362,15 +376,9 @@ impl Engine {
             } else {
                 0.0
             };
-            return EngineOut {
-                torque_nm: starter - fr,
-                indicated_nm: 0.0,
-                fuel_kgps: 0.0,
-                max_torque_nm: tmax,
-                friction_nm: fr,
-            };
+            return EngineOut::new(starter - fr, 0.0, 0.0, tmax, fr);
         }
-        let req = (cmd.torque_nm - fr).clamp(-fr, tmax.max(-fr));
+        let req = (cmd.torque.0 - fr).clamp(-fr, tmax.max(-fr));
         let inst = req.min(inst_max);
         let dyn_req = req - inst;
         st.dyn_torque_nm = if dyn_req > st.dyn_torque_nm {
@@ -393,19 +401,17 @@ impl Engine {
         };
         let t = (inst + st.dyn_torque_nm).min(tmax);
         let fuelled = t > -fr + 1e-9;
-        let fuel = if fuelled { self.fuel_rate(w, t) } else { 0.0 };
+        let fuel = if fuelled {
+            self.fuel.eval(w, t).max(0.0)
+        } else {
+            0.0
+        };
         let eb = if cmd.exhaust_brake && !fuelled {
             self.exhaust_brake.eval(w)
         } else {
             0.0
         };
-        EngineOut {
-            torque_nm: t - eb,
-            indicated_nm: t + fr,
-            fuel_kgps: fuel,
-            max_torque_nm: tmax,
-            friction_nm: fr,
-        }
+        EngineOut::new(t - eb, t + fr, fuel, tmax, fr)
     }
 }
 
@@ -457,78 +463,78 @@ pub(crate) mod tests {
     #[test]
     fn torque_build_up_is_instant_part_plus_exact_lag() {
         let mut e = test_engine().build().unwrap();
-        let w = 1200.0 * RPM_TO_RADPS;
+        let w = RadPerSec::from_rpm(1200.0);
         // Friction at 1200 rpm is 60 N·m: an indicated request of 960 is 900 net.
         let cmd = EngineCmd {
-            torque_nm: 960.0,
+            torque: NewtonMeters(960.0),
             ignition: true,
             exhaust_brake: false,
         };
         let h = 1e-3;
         for k in 1..=2000 {
-            let out = e.step(&cmd, w, h);
+            let out = e.step(&cmd, w, Seconds(h));
             let t = k as f64 * h;
             let exact = 300.0 + 600.0 * (1.0 - (-t / 0.5f64).exp());
             assert!(
-                (out.torque_nm - exact).abs() < 1e-9,
+                (out.torque.0 - exact).abs() < 1e-9,
                 "t={t}: {} vs {exact}",
-                out.torque_nm
+                out.torque.0
             );
         }
         // Lifting off takes effect at once.
         let out = e.step(
             &EngineCmd {
-                torque_nm: 160.0,
+                torque: NewtonMeters(160.0),
                 ..cmd
             },
             w,
-            h,
+            Seconds(h),
         );
-        assert!((out.torque_nm - 100.0).abs() < 1e-12);
-        assert!((out.indicated_nm - 160.0).abs() < 1e-12);
+        assert!((out.torque.0 - 100.0).abs() < 1e-12);
+        assert!((out.indicated.0 - 160.0).abs() < 1e-12);
     }
 
     #[test]
     fn request_is_limited_to_full_load_and_motoring() {
         let mut e = test_engine().build().unwrap();
-        let w = 600.0 * RPM_TO_RADPS;
+        let w = RadPerSec::from_rpm(600.0);
         let cmd = EngineCmd {
-            torque_nm: 5000.0,
+            torque: NewtonMeters(5000.0),
             ignition: true,
             exhaust_brake: false,
         };
         let mut out = EngineOut::default();
         for _ in 0..20_000 {
-            out = e.step(&cmd, w, 1e-3);
+            out = e.step(&cmd, w, Seconds(1e-3));
         }
-        assert!((out.torque_nm - 600.0).abs() < 1e-6);
+        assert!((out.torque.0 - 600.0).abs() < 1e-6);
         let out = e.step(
             &EngineCmd {
-                torque_nm: 0.0,
+                torque: NewtonMeters(0.0),
                 exhaust_brake: true,
                 ..cmd
             },
             w,
-            1e-3,
+            Seconds(1e-3),
         );
         assert!(
-            (out.torque_nm + 30.0 + 50.0).abs() < 1e-9,
+            (out.torque.0 + 30.0 + 50.0).abs() < 1e-9,
             "friction 30 + exhaust 50: {}",
-            out.torque_nm
+            out.torque.0
         );
-        assert_eq!(out.fuel_kgps, 0.0, "fuel cut under motoring");
+        assert_eq!(out.fuel.0, 0.0, "fuel cut under motoring");
     }
 
     #[test]
     fn warm_up_follows_first_order_to_nominal_not_the_sum() {
         let mut e = test_engine().build().unwrap();
         let cmd = EngineCmd {
-            torque_nm: 0.0,
+            torque: NewtonMeters(0.0),
             ignition: true,
             exhaust_brake: false,
         };
         for _ in 0..50_000 {
-            e.step(&cmd, 100.0, 1e-3);
+            e.step(&cmd, RadPerSec(100.0), Seconds(1e-3));
         }
         let exact = 368.0 - 70.0 * (-1.0f64).exp();
         assert!((e.state.temp_k - exact).abs() < 1e-6, "{}", e.state.temp_k);
@@ -538,15 +544,15 @@ pub(crate) mod tests {
     fn stalls_below_stall_speed_and_restarts_with_the_starter() {
         let mut e = test_engine().build().unwrap();
         let cmd = EngineCmd {
-            torque_nm: 0.0,
+            torque: NewtonMeters(0.0),
             ignition: true,
             exhaust_brake: false,
         };
-        e.step(&cmd, 10.0, 1e-3);
+        e.step(&cmd, RadPerSec(10.0), Seconds(1e-3));
         assert!(!e.state.running);
-        let out = e.step(&cmd, 10.0, 1e-3);
-        assert!(out.torque_nm > 250.0, "starter cranks");
-        e.step(&cmd, 450.0 * RPM_TO_RADPS, 1e-3);
+        let out = e.step(&cmd, RadPerSec(10.0), Seconds(1e-3));
+        assert!(out.torque.0 > 250.0, "starter cranks");
+        e.step(&cmd, RadPerSec::from_rpm(450.0), Seconds(1e-3));
         assert!(e.state.running);
     }
 

@@ -13,6 +13,7 @@
 //! neutral. What gear to choose, and when, is the shift controller's business
 //! (`drivelab-controls::tcu`), not this module's.
 
+use drivelab_core::units::KgM2;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -128,16 +129,12 @@ impl Gearbox {
     }
     /// Input-referred inertia of gear `g` (0 in neutral: the input shaft alone).
     #[inline]
-    pub fn inertia(&self, g: usize) -> f64 {
-        if g == 0 {
-            0.0
-        } else {
-            self.inertias[g - 1]
-        }
+    pub fn inertia(&self, g: usize) -> KgM2 {
+        KgM2(if g == 0 { 0.0 } else { self.inertias[g - 1] })
     }
     /// Largest input-referred gear inertia (used for the input body when in neutral).
-    pub fn max_inertia(&self) -> f64 {
-        self.inertias.iter().copied().fold(0.0, f64::max)
+    pub fn max_inertia(&self) -> KgM2 {
+        KgM2(self.inertias.iter().copied().fold(0.0, f64::max))
     }
 
     /// Puts the box in gear `g` at once (initial conditions).

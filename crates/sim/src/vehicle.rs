@@ -29,7 +29,7 @@ use drivelab_controls::tcu::TcuParams;
 use drivelab_core::controller::Controller;
 use drivelab_core::driveline::{Coupling, Driveline, StepInput};
 use drivelab_core::signal::{Bus, Registry, SignalId};
-use drivelab_core::units::RPM_TO_RADPS;
+use drivelab_core::units::{MetersPerSecond, NewtonMeters, RadPerSec, Seconds, RPM_TO_RADPS};
 use drivelab_core::CoreError;
 use drivelab_models::auxiliaries::{Auxiliaries, AuxiliariesParams};
 use drivelab_models::brakes::{Brakes, BrakesParams};
@@ -215,11 +215,11 @@ impl Vehicle {
         };
         let r = wheel.radius_m;
         let mut driveline = Driveline::new(&[
-            engine.inertia_kgm2,
-            clutch.disc_inertia_kgm2 + gearbox.inertia(0),
+            engine.inertia.0,
+            clutch.disc_inertia.0 + gearbox.inertia(0).0,
             wheel.inertia_kgm2 + chassis.mass_kg * r * r,
         ]);
-        driveline.set_speed(ENGINE, engine.idle_speed_radps);
+        driveline.set_speed(ENGINE, engine.idle_speed.0);
         let bus = Bus::new(&registry);
         let mut v = Self {
             params: p.clone(),
@@ -248,8 +248,8 @@ impl Vehicle {
         v.bus.set(v.cmd.ignition, 1.0);
         // Start in steady idle: the engine delivers what friction and auxiliaries take, so a
         // controller with external reset starts from equilibrium, not from zero torque.
-        let w0 = v.engine.idle_speed_radps;
-        let (t_aux, fr) = (v.aux.torque(w0), v.engine.friction(w0));
+        let w0 = v.engine.idle_speed;
+        let (t_aux, fr) = (v.aux.torque(w0).0, v.engine.friction(w0).0);
         let b = v.bus.block_mut(SignalId(0), N_PLANT);
         b[Slot::engine_torque as usize] = t_aux;
         b[Slot::engine_indicated as usize] = fr + t_aux;
@@ -297,15 +297,21 @@ impl Vehicle {
         let v = w_w * r;
         // Forward pass: torques and capacities at the start-of-step speeds.
         let ecmd = EngineCmd {
-            torque_nm: bus.get(self.cmd.torque),
+            torque: NewtonMeters(bus.get(self.cmd.torque)),
             ignition: bus.get(self.cmd.ignition) >= 0.5,
             exhaust_brake: bus.get(self.cmd.exhaust) >= 0.5,
         };
-        let eout = self.engine.step(&ecmd, w_e, h);
-        let t_aux = self.aux.torque(w_e);
+        // Typed model ports → the solver's numeric kernel (SI f64).
+        let eout = self.engine.step(&ecmd, RadPerSec(w_e), Seconds(h));
+        let t_eng = eout.torque.0;
+        let t_aux = self.aux.torque(RadPerSec(w_e)).0;
         let (cap_kin, cap_static) = self.clutch.capacity(bus.get(self.cmd.clutch) * 0.01);
+        let (cap_kin, cap_static) = (cap_kin.0, cap_static.0);
         let gear_cmd = bus.get(self.cmd.gear).round().max(0.0) as usize;
-        let brake_cap = self.brakes.capacity(bus.get(self.cmd.brake));
+        let brake_cap = self
+            .brakes
+            .capacity(NewtonMeters(bus.get(self.cmd.brake)))
+            .0;
 
         // Gear actuator; an engagement is a synchroniser impact.
         let mut sync_loss = 0.0;
@@ -313,7 +319,7 @@ impl Vehicle {
             let ke0 = self.driveline.kinetic_energy();
             self.driveline.set_inertia(
                 GB_IN,
-                self.clutch.disc_inertia_kgm2 + self.gearbox.inertia(g),
+                self.clutch.disc_inertia.0 + self.gearbox.inertia(g).0,
             );
             self.driveline
                 .engage(GB_IN, self.gearbox.ratio(g) * self.final_drive.ratio);
@@ -330,13 +336,13 @@ impl Vehicle {
             self.grade_cache = (grade_pct, alpha.sin(), alpha.cos());
         }
         let (_, sin_a, cos_a) = self.grade_cache;
-        let f_aero = self.chassis.aero_force(v);
-        let f_grade = self.chassis.grade_force_sin(sin_a);
-        let f_roll = self.chassis.rolling_force_cos(v, cos_a);
+        let f_aero = self.chassis.aero_force(MetersPerSecond(v)).0;
+        let f_grade = self.chassis.grade_force_sin(sin_a).0;
+        let f_roll = self.chassis.rolling_force_cos(MetersPerSecond(v), cos_a).0;
         let roll_cap = f_roll * r;
 
         let mut inp = StepInput::new();
-        inp.torque[ENGINE] = eout.torque_nm - t_aux;
+        inp.torque[ENGINE] = t_eng - t_aux;
         inp.torque[WHEEL] = -(f_aero + f_grade) * r;
         inp.ground_capacity[WHEEL] = brake_cap + roll_cap;
         inp.couplings[0] = Coupling::Friction {
@@ -359,7 +365,7 @@ impl Vehicle {
 
         // Energy meters from the step's exact works.
         let we_mid = 0.5 * (w_e + self.driveline.speed(ENGINE));
-        let e_work = eout.torque_nm * we_mid * h;
+        let e_work = t_eng * we_mid * h;
         let m = &mut self.meters;
         if e_work >= 0.0 {
             m.engine_pos += e_work;
@@ -367,7 +373,7 @@ impl Vehicle {
             m.engine_neg -= e_work;
         }
         m.aux += t_aux * we_mid * h;
-        m.fuel_kg += eout.fuel_kgps * h;
+        m.fuel_kg += eout.fuel.0 * h;
         m.clutch += res.coupling_loss[0];
         let l_g = res.coupling_loss[1] * self.gear_loss_share;
         let l_fd = res.coupling_loss[1] - l_g;
@@ -376,22 +382,16 @@ impl Vehicle {
         let ww_mid = 0.5 * (w_w + self.driveline.speed(WHEEL));
         let ground = -res.ground_work[WHEEL];
         let cap = brake_cap + roll_cap;
-        let (brk, roll) = if cap > 0.0 {
-            (ground * brake_cap / cap, ground * roll_cap / cap)
-        } else {
-            (0.0, 0.0)
-        };
+        // Share of the ground friction that is the brakes' (the rest is rolling resistance).
+        let brake_share = if cap > 0.0 { brake_cap / cap } else { 0.0 };
+        let brk = ground * brake_share;
         m.brakes += brk;
-        m.rolling += roll;
+        m.rolling += ground - brk;
         m.aero += f_aero * r * ww_mid * h;
         m.grade += f_grade * r * ww_mid * h;
         m.distance_m += ww_mid * r * h;
 
-        let brake_acting = if cap > 0.0 {
-            res.ground_torque[WHEEL].abs() * brake_cap / cap
-        } else {
-            0.0
-        };
+        let brake_acting = res.ground_torque[WHEEL].abs() * brake_share;
         self.publish_step(
             &eout,
             t_aux,
@@ -420,10 +420,10 @@ impl Vehicle {
         let g = self.gearbox.gear();
         let fd = self.final_drive;
         let b = self.bus.block_mut(SignalId(0), N_PLANT);
-        b[Slot::engine_torque as usize] = eout.torque_nm;
-        b[Slot::engine_indicated as usize] = eout.indicated_nm;
-        b[Slot::engine_max_torque as usize] = eout.max_torque_nm;
-        b[Slot::fuel_rate as usize] = eout.fuel_kgps * 1e3;
+        b[Slot::engine_torque as usize] = eout.torque.0;
+        b[Slot::engine_indicated as usize] = eout.indicated.0;
+        b[Slot::engine_max_torque as usize] = eout.max_torque.0;
+        b[Slot::fuel_rate as usize] = eout.fuel.0 * 1e3;
         b[Slot::aux_torque as usize] = t_aux;
         b[Slot::clutch_capacity as usize] = cap;
         b[Slot::clutch_torque as usize] = t_clutch;
@@ -437,7 +437,7 @@ impl Vehicle {
         b[Slot::brake_torque as usize] = brake;
         b[Slot::aero_force as usize] = f_aero;
         let v = self.driveline.speed(WHEEL) * self.wheel.radius_m;
-        let a = (v - self.last_speed) / h;
+        let a = (v - self.last_speed) * (1.0 / h);
         self.last_speed = v;
         self.publish(v, a);
     }
@@ -491,7 +491,7 @@ impl Vehicle {
         if g > 0 {
             self.driveline.set_inertia(
                 GB_IN,
-                self.clutch.disc_inertia_kgm2 + self.gearbox.inertia(g),
+                self.clutch.disc_inertia.0 + self.gearbox.inertia(g).0,
             );
             let w_in = ww * self.gearbox.ratio(g) * self.final_drive.ratio;
             self.driveline.set_speed(GB_IN, w_in);
