@@ -148,96 +148,80 @@ fn check_accepts_the_preset_file() {
         .success();
 }
 
+/// Writes `text` as `name`, runs `drivelab <cmd> <flag?> <file>` and checks that it fails,
+/// without a panic, with a message containing every one of `needles`.
+fn refused(cmd: &[&str], name: &str, text: &str, needles: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), name, text);
+    let mut args = cmd.to_vec();
+    args.push(&f);
+    let e = stderr_of(&args);
+    for n in needles {
+        assert!(e.contains(n), "`{n}` missing from: {e}");
+    }
+}
+
 #[test]
 fn bad_vehicle_files_name_file_line_and_field() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let f = write(
-        d,
-        "typo.toml",
-        &BUS.replace("cda_m2 = 5.6", "cdaa_m2 = 5.6"),
-    );
-    let e = stderr_of(&["check", &f]);
-    assert!(
-        e.contains("typo.toml")
-            && e.contains("line 15")
-            && e.contains("cdaa_m2")
-            && e.contains("cda_m2"),
-        "{e}"
-    );
-    let f = write(
-        d,
-        "unit.toml",
-        &BUS.replace("mass_kg = 14000.0", "mass_t = 14.0"),
-    );
-    let e = stderr_of(&["check", &f]);
-    assert!(
-        e.contains("unit.toml") && e.contains("mass_t") && e.contains("`mass_kg`"),
-        "{e}"
-    );
-    let f = write(
-        d,
-        "type.toml",
-        &BUS.replace("ratio = 4.7", "ratio = \"4.7\""),
-    );
-    let e = stderr_of(&["check", &f]);
-    assert!(
-        e.contains("type.toml") && e.contains("ratio") && e.contains("line"),
-        "{e}"
-    );
-    let f = write(
-        d,
-        "axis.toml",
-        &BUS.replace(
-            "speed_rpm = [0, 600, 900, 1100, 1200, 1500,",
-            "speed_rpm = [0, 600, 900, 1100, 1000, 1500,",
+    let check = ["check"];
+    let cases: [(&str, (&str, &str), &[&str]); 5] = [
+        (
+            "typo.toml",
+            ("cda_m2 = 5.6", "cdaa_m2 = 5.6"),
+            &["typo.toml", "line 15", "cdaa_m2", "cda_m2"],
         ),
-    );
-    let e = stderr_of(&["check", &f]);
-    assert!(
-        e.contains("axis.toml:")
-            && e.contains("engine.exhaust_brake")
-            && e.contains("strictly increasing"),
-        "{e}"
-    );
-    let f = write(
-        d,
-        "range.toml",
-        &BUS.replace("mass_kg = 14000.0", "mass_kg = -5.0"),
-    );
-    let e = stderr_of(&["run", "--vehicle", &f]);
-    assert!(
-        e.contains("chassis.mass_kg = -5") && e.contains("expected"),
-        "{e}"
-    );
+        (
+            "unit.toml",
+            ("mass_kg = 14000.0", "mass_t = 14.0"),
+            &["unit.toml", "mass_t", "`mass_kg`"],
+        ),
+        (
+            "type.toml",
+            ("ratio = 4.7", "ratio = \"4.7\""),
+            &["type.toml", "ratio", "line"],
+        ),
+        (
+            "axis.toml",
+            (
+                "speed_rpm = [0, 600, 900, 1100, 1200, 1500,",
+                "speed_rpm = [0, 600, 900, 1100, 1000, 1500,",
+            ),
+            &["axis.toml:", "engine.exhaust_brake", "strictly increasing"],
+        ),
+        (
+            "range.toml",
+            ("mass_kg = 14000.0", "mass_kg = -5.0"),
+            &["chassis.mass_kg = -5", "expected"],
+        ),
+    ];
+    for (name, (from, to), needles) in cases {
+        assert!(BUS.contains(from), "{from}");
+        refused(&check, name, &BUS.replace(from, to), needles);
+    }
     let e = stderr_of(&["run", "--vehicle", "no-such-bus"]);
     assert!(e.contains("no-such-bus") && e.contains("city-bus"), "{e}");
 }
 
 #[test]
 fn bad_cycles_name_file_line_and_column() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let f = write(d, "cell.csv", "time_s,speed_kmh\n0,0\n1,5\n2,fast\n");
-    let e = stderr_of(&["run", "--cycle", &f]);
-    assert!(
-        e.contains("cell.csv")
-            && e.contains("line 4")
-            && e.contains("speed_kmh")
-            && e.contains("`fast`"),
-        "{e}"
+    let run = ["run", "--cycle"];
+    refused(
+        &run,
+        "cell.csv",
+        "time_s,speed_kmh\n0,0\n1,5\n2,fast\n",
+        &["cell.csv", "line 4", "speed_kmh", "`fast`"],
     );
-    let f = write(d, "back.csv", "time_s,speed_kmh\n0,0\n5,5\n4,6\n");
-    let e = stderr_of(&["run", "--cycle", &f]);
-    assert!(
-        e.contains("back.csv") && e.contains("line 4") && e.contains("time must increase"),
-        "{e}"
+    refused(
+        &run,
+        "back.csv",
+        "time_s,speed_kmh\n0,0\n5,5\n4,6\n",
+        &["back.csv", "line 4", "time must increase"],
     );
-    let f = write(d, "head.csv", "t,v\n0,0\n5,5\n");
-    let e = stderr_of(&["run", "--cycle", &f]);
-    assert!(
-        e.contains("head.csv") && e.contains("time_s,speed_kmh"),
-        "{e}"
+    refused(
+        &run,
+        "head.csv",
+        "t,v\n0,0\n5,5\n",
+        &["head.csv", "time_s,speed_kmh"],
     );
 }
 
