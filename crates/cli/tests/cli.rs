@@ -240,39 +240,29 @@ fn bad_flags_are_refused_with_a_reason() {
     assert!(e.contains("Nope_Signal_rpm"), "{e}");
 }
 
+/// Runs `drivelab run --quiet --cycle ny_bus <extra> --out <dir>` and reads its summary.
+fn summary_of(dir: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "run",
+        "--quiet",
+        "--cycle",
+        "ny_bus",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    drivelab().args(&args).assert().success();
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
 #[test]
 fn an_override_changes_the_physics() {
     let dir = tempfile::tempdir().unwrap();
-    let flat = dir.path().join("flat");
-    let hill = dir.path().join("hill");
-    drivelab()
-        .args([
-            "run",
-            "--quiet",
-            "--cycle",
-            "ny_bus",
-            "--out",
-            flat.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
-    drivelab()
-        .args([
-            "run",
-            "--quiet",
-            "--cycle",
-            "ny_bus",
-            "--override",
-            "Road_Grade_pct=2",
-            "--out",
-            hill.to_str().unwrap(),
-        ])
-        .assert()
-        .success();
-    let read = |p: &Path| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(p.join("summary.json")).unwrap()).unwrap()
-    };
-    let (f, h) = (read(&flat), read(&hill));
+    let f = summary_of(&dir.path().join("flat"), &[]);
+    let h = summary_of(
+        &dir.path().join("hill"),
+        &["--override", "Road_Grade_pct=2"],
+    );
     assert!(
         h["fuel_kg"].as_f64().unwrap() > 1.1 * f["fuel_kg"].as_f64().unwrap(),
         "a 2 % climb costs fuel"
