@@ -1,4 +1,5 @@
-//! Benchmarks of the hot path: one model step, and the city bus over the whole Manhattan cycle
+//! Benchmarks of the hot path: model steps (1000 per iteration, from a saved state 300 s into
+//! the cycle), and the city bus over the whole Manhattan cycle
 //! at 1 ms recording 20 signals at 10 Hz (the figure `realtime_factor` reports).
 //!
 //! `cargo bench -p drivelab-sim` — the cycle time divided into 1089 s is the real-time factor.
@@ -33,12 +34,12 @@ fn cfg() -> RunConfig {
 fn benches(c: &mut Criterion) {
     let p = bus();
     let mut g = c.benchmark_group("city_bus");
-    g.throughput(Throughput::Elements(1));
-    // One step, from a state 300 s into the cycle (moving, clutch locked, in gear).
+    g.throughput(Throughput::Elements(1000));
+    // 1000 steps from a state 300 s into the cycle (the restore is outside the timing).
     let mut sim = Simulation::new(&p, manhattan(), &cfg()).unwrap();
     sim.advance(300_000);
     let snap = sim.snapshot();
-    g.bench_function("one_step_1ms", |b| {
+    g.bench_function("1000_steps_1ms_from_t300s", |b| {
         b.iter_batched_ref(
             || {
                 let mut s = sim.clone();

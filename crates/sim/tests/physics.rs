@@ -163,21 +163,29 @@ fn energy_is_conserved_over_a_cycle() {
     }
 }
 
-/// The same cycle at 10 ms and 0.5 ms steps gives the same fuel and distance within a few
-/// per cent: the clutch and friction handling do not depend on the step.
+/// The same cycle at 10 ms, 1 ms and 0.1 ms steps gives the same fuel and distance within a
+/// few per cent: clutch lock-up, friction and shifting do not depend on the step.
 #[test]
 fn results_converge_across_step_sizes() {
     let p = common::city_bus();
-    let coarse = run(&p, "ny_bus", 1e-2);
-    let fine = run(&p, "ny_bus", 5e-4);
-    let (fc, ff) = (
-        last(&coarse, "Engine_FuelMass_kg"),
-        last(&fine, "Engine_FuelMass_kg"),
+    let reference = run(&p, "ny_bus", 1e-4);
+    let (f_ref, d_ref) = (
+        last(&reference, "Engine_FuelMass_kg"),
+        last(&reference, "Vehicle_Distance_m"),
     );
-    let (dc, df) = (
-        last(&coarse, "Vehicle_Distance_m"),
-        last(&fine, "Vehicle_Distance_m"),
-    );
-    assert!((fc - ff).abs() < 0.03 * ff, "fuel {fc} vs {ff}");
-    assert!((dc - df).abs() < 0.01 * df, "distance {dc} vs {df}");
+    for h in [1e-2, 1e-3] {
+        let r = run(&p, "ny_bus", h);
+        let (f, d) = (
+            last(&r, "Engine_FuelMass_kg"),
+            last(&r, "Vehicle_Distance_m"),
+        );
+        assert!(
+            (f - f_ref).abs() < 0.03 * f_ref,
+            "h={h}: fuel {f} vs {f_ref}"
+        );
+        assert!(
+            (d - d_ref).abs() < 0.01 * d_ref,
+            "h={h}: distance {d} vs {d_ref}"
+        );
+    }
 }
