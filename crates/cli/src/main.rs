@@ -8,10 +8,10 @@ use std::time::{Duration, Instant};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use drivelab_analysis::{summarize, RunContext, Summary};
 use drivelab_core::signal::Override;
-use drivelab_core::table::{Extrapolation, Table1D};
-use drivelab_io::{cycle_csv, embedded, results, vehicle_file};
+use drivelab_io::{cycle_csv, embedded, results, time_table, vehicle_file};
+use drivelab_scenarios::{coastdown, cruise, gradeability, scripted, wot, Outcome, SCENARIOS};
 use drivelab_sim::simulation::Record;
-use drivelab_sim::{RunConfig, Simulation, Vehicle};
+use drivelab_sim::{RunConfig, RunResult, Simulation, Vehicle, VehicleParams};
 
 const EXAMPLES: &str = "\
 Examples:
@@ -19,6 +19,9 @@ Examples:
   drivelab run --vehicle city-bus --cycle orange_county_bus
   drivelab run --cycle my_route.csv --step-ms 0.5 --record all --record-hz 50
   drivelab run --override Road_Grade_pct=2 --out results/hill
+  drivelab run --scenario wot
+  drivelab run --scenario cruise --speed-kmh 50 --grade-pct 2
+  drivelab compare drivelab-out/city-bus-manhattan_bus drivelab-out/city-bus-wot
   drivelab list cycles
   drivelab check my_bus.toml";
 
@@ -29,6 +32,8 @@ struct Cli {
     command: Option<Command>,
 }
 
+// Parsed once per process; boxing the large variant would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Drive a vehicle through a cycle; print the summary, write summary.json and timeseries.csv.
@@ -47,6 +52,15 @@ enum Command {
         #[arg(long, default_value = "city-bus")]
         vehicle: String,
     },
+    /// Compare the summaries of two or more runs side by side, with deltas to the first.
+    #[command(
+        after_help = "Example:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus"
+    )]
+    Compare {
+        /// Run folders (each with a summary.json).
+        #[arg(required = true, num_args = 2..)]
+        runs: Vec<PathBuf>,
+    },
     /// Validate a vehicle file without running it.
     #[command(after_help = "Example:\n  drivelab check data/presets/city-bus.toml")]
     Check {
@@ -60,6 +74,7 @@ enum ListWhat {
     Presets,
     Cycles,
     Signals,
+    Scenarios,
 }
 
 #[derive(Args, Clone)]
@@ -67,9 +82,39 @@ struct RunArgs {
     /// Preset name or vehicle file (TOML).
     #[arg(long, default_value = "city-bus")]
     vehicle: String,
-    /// Embedded cycle name or CSV file (time_s,speed_kmh[,grade_pct]).
+    /// Scenario: drive-cycle, wot, gradeability, cruise, coastdown, scripted.
+    #[arg(long, default_value = "drive-cycle")]
+    scenario: String,
+    /// Embedded cycle name or CSV file (time_s,speed_kmh[,grade_pct]) for drive-cycle.
     #[arg(long, default_value = "manhattan_bus")]
     cycle: String,
+    /// cruise: speed, km/h.
+    #[arg(long, default_value_t = 50.0)]
+    speed_kmh: f64,
+    /// cruise: road grade, %.
+    #[arg(long, default_value_t = 0.0)]
+    grade_pct: f64,
+    /// wot, scripted: start speed; coastdown: start speed [default: 80], km/h.
+    #[arg(long)]
+    from_kmh: Option<f64>,
+    /// coastdown: end speed, km/h.
+    #[arg(long, default_value_t = 10.0)]
+    to_kmh: f64,
+    /// wot, cruise: length of the run, s.
+    #[arg(long)]
+    duration_s: Option<f64>,
+    /// scripted: inputs as CSV (time_s, then accel_pct, brake_pct, clutch_pct, gear or signal names).
+    #[arg(long)]
+    inputs: Option<PathBuf>,
+    /// scripted: initial gear when starting rolling (0: the shift controller's choice).
+    #[arg(long, default_value_t = 0)]
+    gear: usize,
+    /// gradeability: longest clutch slip allowed for a start on a grade, s.
+    #[arg(long, default_value_t = 5.0)]
+    max_slip_s: f64,
+    /// gradeability: acceleration a start must reach after lock-up, m/s².
+    #[arg(long, default_value_t = 0.1)]
+    min_accel_mps2: f64,
     /// Model step in milliseconds.
     #[arg(long, default_value_t = 1.0)]
     step_ms: f64,
@@ -94,7 +139,17 @@ impl Default for RunArgs {
     fn default() -> Self {
         Self {
             vehicle: "city-bus".into(),
+            scenario: "drive-cycle".into(),
             cycle: "manhattan_bus".into(),
+            speed_kmh: 50.0,
+            grade_pct: 0.0,
+            from_kmh: None,
+            to_kmh: 10.0,
+            duration_s: None,
+            inputs: None,
+            gear: 0,
+            max_slip_s: 5.0,
+            min_accel_mps2: 0.1,
             step_ms: 1.0,
             out: None,
             record: None,
@@ -110,6 +165,7 @@ fn main() -> ExitCode {
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => run(&a),
         Command::List { what, vehicle } => list(what, &vehicle),
+        Command::Compare { runs } => compare(&runs),
         Command::Check { vehicle } => check(&vehicle),
     };
     match result {
@@ -123,44 +179,155 @@ fn main() -> ExitCode {
 
 type Res = Result<(), Box<dyn std::error::Error>>;
 
-fn parse_override(s: &str) -> Result<(String, Override), String> {
+fn parse_override(s: &str) -> Result<(String, Override), Box<dyn std::error::Error>> {
     let (name, val) = s
         .split_once('=')
         .ok_or_else(|| format!("--override `{s}`: expected NAME=VALUE or NAME=FILE.csv"))?;
     if let Ok(v) = val.parse::<f64>() {
         if !v.is_finite() {
-            return Err(format!("--override {name}: `{val}` is not a finite number"));
+            return Err(format!("--override {name}: `{val}` is not a finite number").into());
         }
         return Ok((name.to_string(), Override::Constant(v)));
     }
-    let text = std::fs::read_to_string(val).map_err(|e| {
-        format!("--override {name}: `{val}` is neither a number nor a readable file ({e})")
-    })?;
-    let mut rdr = csv::Reader::from_reader(text.as_bytes());
-    let (mut ts, mut vs) = (Vec::new(), Vec::new());
-    for (k, rec) in rdr.records().enumerate() {
-        let rec = rec.map_err(|e| format!("{val}: line {}: {e}", k + 2))?;
-        let num = |i: usize| -> Result<f64, String> {
-            let c = rec.get(i).unwrap_or("");
-            c.trim().parse::<f64>().map_err(|_| {
-                format!(
-                    "{val}: line {}, column {}: `{c}` is not a number",
-                    k + 2,
-                    i + 1
-                )
-            })
-        };
-        ts.push(num(0)?);
-        vs.push(num(1)?);
+    let path = std::path::Path::new(val);
+    if !path.exists() {
+        return Err(
+            format!("--override {name}: `{val}` is neither a number nor an existing file").into(),
+        );
     }
-    let tab = Table1D::named(val, "time_s", ts, "value", vs, Extrapolation::Clamp)
-        .map_err(|e| e.to_string())?;
-    Ok((name.to_string(), Override::TimeTable(tab)))
+    let mut tables = time_table::load_time_tables(path)?;
+    if tables.len() != 1 {
+        return Err(format!(
+            "--override {name}: {val} has {} value columns; expected one (time_s,value)",
+            tables.len()
+        )
+        .into());
+    }
+    Ok((name.to_string(), Override::TimeTable(tables.remove(0).1)))
+}
+
+/// Runs `sim` to the end with a progress bar once it takes longer than a second.
+fn run_with_bar(sim: Simulation) -> (RunResult, f64) {
+    let total = sim.total_steps();
+    let started = Instant::now();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let result = sim.run_with_progress(20_000, |f| {
+        if bar.is_none() && started.elapsed() > Duration::from_secs(1) {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {percent:>3}%  {elapsed} elapsed, {eta} left",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar = Some(b);
+        }
+        if let Some(b) = &bar {
+            b.set_position((f * total as f64) as u64);
+        }
+    });
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    (result, wall)
+}
+
+/// What a scenario run hands back: the run, its wall time, the cycle driven and the
+/// scenario's own outcome (none for a plain drive cycle).
+struct ScenarioRun {
+    result: RunResult,
+    wall: f64,
+    cycle: drivelab_sim::DriveCycle,
+    outcome: Option<Outcome>,
+}
+
+/// Runs the chosen scenario.
+fn run_scenario(
+    a: &RunArgs,
+    params: &VehicleParams,
+    cfg: &RunConfig,
+) -> Result<ScenarioRun, Box<dyn std::error::Error>> {
+    let started = Instant::now();
+    let outcome = match a.scenario.as_str() {
+        "drive-cycle" => {
+            let cycle = cycle_csv::load_cycle(&a.cycle)?;
+            let sim = Simulation::new(params, cycle.clone(), cfg)?;
+            let (r, wall) = run_with_bar(sim);
+            return Ok(ScenarioRun {
+                result: r,
+                wall,
+                cycle,
+                outcome: None,
+            });
+        }
+        "wot" => wot::run(
+            params,
+            &wot::Wot {
+                from_kmh: a.from_kmh.unwrap_or(0.0),
+                duration_s: a.duration_s.unwrap_or(150.0),
+            },
+            cfg,
+        )?,
+        "gradeability" => gradeability::run(
+            params,
+            &gradeability::Gradeability {
+                max_slip_s: a.max_slip_s,
+                min_accel_mps2: a.min_accel_mps2,
+            },
+            cfg,
+        )?,
+        "cruise" => cruise::run(
+            params,
+            &cruise::Cruise {
+                speed_kmh: a.speed_kmh,
+                grade_pct: a.grade_pct,
+                duration_s: a.duration_s.unwrap_or(180.0),
+                ..Default::default()
+            },
+            cfg,
+        )?,
+        "coastdown" => coastdown::run(
+            params,
+            &coastdown::Coastdown {
+                from_kmh: a.from_kmh.unwrap_or(80.0),
+                to_kmh: a.to_kmh,
+            },
+            cfg,
+        )?,
+        "scripted" => {
+            let path = a.inputs.as_ref().ok_or("--scenario scripted needs --inputs FILE.csv (time_s, then accel_pct, brake_pct, clutch_pct, gear or signal names)")?;
+            let inputs = time_table::load_time_tables(path)?;
+            scripted::run(
+                params,
+                &scripted::Scripted {
+                    inputs,
+                    from_kmh: a.from_kmh.unwrap_or(0.0),
+                    gear: a.gear,
+                },
+                cfg,
+            )?
+        }
+        other => {
+            let names: Vec<&str> = SCENARIOS.iter().map(|s| s.0).collect();
+            return Err(format!(
+                "unknown scenario `{other}`; expected one of {}",
+                names.join(", ")
+            )
+            .into());
+        }
+    };
+    let wall = started.elapsed().as_secs_f64();
+    Ok(ScenarioRun {
+        result: outcome.run.clone(),
+        wall,
+        cycle: outcome.cycle.clone(),
+        outcome: Some(outcome),
+    })
 }
 
 fn run(a: &RunArgs) -> Res {
     let params = vehicle_file::load_vehicle(&a.vehicle)?;
-    let cycle = cycle_csv::load_cycle(&a.cycle)?;
     let record = match a.record.as_deref() {
         None => Record::Default,
         Some("all") => Record::All,
@@ -183,56 +350,140 @@ fn run(a: &RunArgs) -> Res {
         overrides,
         ..RunConfig::default()
     };
-    let cycle_km = cycle.distance() / 1000.0;
-    let cycle_name = cycle.name.clone();
-    let sim = Simulation::new(&params, cycle, &cfg)?;
-    let total = sim.total_steps();
-
-    let started = Instant::now();
-    let mut bar: Option<indicatif::ProgressBar> = None;
-    let result = sim.run_with_progress(20_000, |f| {
-        if bar.is_none() && started.elapsed() > Duration::from_secs(1) {
-            let b = indicatif::ProgressBar::new(total);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {percent:>3}%  {elapsed} elapsed, {eta} left",
-                )
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
-            bar = Some(b);
-        }
-        if let Some(b) = &bar {
-            b.set_position((f * total as f64) as u64);
-        }
-    });
-    let wall = started.elapsed().as_secs_f64();
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+    let ScenarioRun {
+        result,
+        wall,
+        cycle,
+        outcome,
+    } = run_scenario(a, &params, &cfg)?;
     let ctx = RunContext {
         vehicle: params.name.clone(),
-        cycle: cycle_name.clone(),
+        cycle: cycle.name.clone(),
         step_s: cfg.step_s,
         sim_steps: result.steps,
         wall_time_s: wall,
-        cycle_distance_km: cycle_km,
+        cycle_distance_km: cycle.distance() / 1000.0,
         fuel_density_kg_per_l: params.fuel.density_kg_per_l,
         co2_kg_per_kg: params.fuel.co2_kg_per_kg,
     };
     let summary = summarize(&result.trace, &ctx);
+    let label = if a.scenario == "drive-cycle" {
+        cycle.name.clone()
+    } else {
+        a.scenario.clone()
+    };
     let out = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from("drivelab-out").join(format!("{}-{}", params.name, cycle_name))
+        PathBuf::from("drivelab-out").join(format!("{}-{}", params.name, label))
     });
+    let mut json = serde_json::to_value(&summary)?;
+    json["scenario"] = serde_json::Value::String(a.scenario.clone());
+    if let Some(o) = &outcome {
+        json[o.name] = o.section.clone();
+    }
     results::write_trace_csv(&out.join("timeseries.csv"), &result.trace)?;
-    results::write_json(&out.join("summary.json"), &summary)?;
+    results::write_json(&out.join("summary.json"), &json)?;
     if !a.quiet {
         print_summary(&summary);
+        if let Some(o) = &outcome {
+            println!("{}:", o.name);
+            for (k, v) in flatten(&o.section, "") {
+                println!("  {k:<34} {v}");
+            }
+        }
         println!(
             "results: {}/summary.json, timeseries.csv ({} signals at {} Hz)",
             out.display(),
             result.trace.names.len(),
             a.record_hz
         );
+    }
+    Ok(())
+}
+
+/// Flattens a JSON value into (dotted key, printed value) pairs.
+fn flatten(v: &serde_json::Value, prefix: &str) -> Vec<(String, String)> {
+    let key = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
+    match v {
+        serde_json::Value::Object(m) => m.iter().flat_map(|(k, x)| flatten(x, &key(k))).collect(),
+        serde_json::Value::Array(xs) if xs.iter().all(|x| x.is_number()) => {
+            vec![(
+                prefix.to_string(),
+                xs.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            )]
+        }
+        serde_json::Value::Array(xs) => xs
+            .iter()
+            .enumerate()
+            .flat_map(|(i, x)| flatten(x, &key(&i.to_string())))
+            .collect(),
+        serde_json::Value::Null => vec![(prefix.to_string(), "—".into())],
+        serde_json::Value::String(s) => vec![(prefix.to_string(), s.clone())],
+        other => vec![(prefix.to_string(), other.to_string())],
+    }
+}
+
+fn compare(runs: &[PathBuf]) -> Res {
+    let mut sums = Vec::new();
+    for r in runs {
+        let p = r.join("summary.json");
+        let text = std::fs::read_to_string(&p).map_err(|e| {
+            format!(
+                "{}: {e} (expected a run folder with summary.json)",
+                p.display()
+            )
+        })?;
+        let v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+        sums.push(flatten(&v, ""));
+    }
+    let mut keys: Vec<String> = Vec::new();
+    for s in &sums {
+        for (k, _) in s {
+            if !keys.contains(k) {
+                keys.push(k.clone());
+            }
+        }
+    }
+    let get = |i: usize, k: &str| {
+        sums[i]
+            .iter()
+            .find(|(x, _)| x == k)
+            .map(|(_, v)| v.clone())
+            .unwrap_or_else(|| "—".into())
+    };
+    let w = keys.iter().map(|k| k.len()).max().unwrap_or(0);
+    print!("{:<w$}", "");
+    for r in runs {
+        print!(
+            "  {:>24}",
+            r.file_name().and_then(|n| n.to_str()).unwrap_or("run")
+        );
+    }
+    println!();
+    for k in &keys {
+        print!("{k:<w$}");
+        let base = get(0, k).parse::<f64>().ok();
+        for i in 0..runs.len() {
+            let v = get(i, k);
+            let cell = match (i, base, v.parse::<f64>()) {
+                (0, _, _) | (_, None, _) | (_, _, Err(_)) => v,
+                (_, Some(b), Ok(x)) if b != 0.0 => {
+                    format!("{v} ({:+.1} %)", 100.0 * (x - b) / b.abs())
+                }
+                (_, Some(b), Ok(x)) => format!("{v} ({:+})", x - b),
+            };
+            print!("  {cell:>24}");
+        }
+        println!();
     }
     Ok(())
 }
@@ -320,6 +571,7 @@ fn list(what: ListWhat, vehicle: &str) -> Res {
         ListWhat::Cycles => embedded::CYCLES
             .iter()
             .for_each(|(n, d, _)| println!("{n:<20} {d}")),
+        ListWhat::Scenarios => SCENARIOS.iter().for_each(|(n, d)| println!("{n:<20} {d}")),
         ListWhat::Signals => {
             let params = vehicle_file::load_vehicle(vehicle)?;
             let v = Vehicle::build(&params)?;

@@ -269,3 +269,90 @@ fn an_override_changes_the_physics() {
     );
     assert!(h["energy_kwh"]["grade"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn scenarios_write_their_sections() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = summary_of(&dir.path().join("coast"), &["--scenario", "coastdown"]);
+    assert!(
+        c["coastdown"]["f0_n"].as_f64().unwrap() > 600.0,
+        "{}",
+        c["coastdown"]
+    );
+    assert!(c["coastdown"]["f2_n_per_mps2"].as_f64().unwrap() > 3.0);
+    assert_eq!(c["scenario"], "coastdown");
+    let w = summary_of(&dir.path().join("wot"), &["--scenario", "wot"]);
+    assert!(w["wot"]["t_0_50_s"].as_f64().unwrap() > 5.0);
+    let k = summary_of(
+        &dir.path().join("cruise"),
+        &[
+            "--scenario",
+            "cruise",
+            "--speed-kmh",
+            "50",
+            "--grade-pct",
+            "2",
+        ],
+    );
+    assert!(k["cruise"]["fuel_l_per_100km"].as_f64().unwrap() > 20.0);
+    let inputs = write(dir.path(), "shift.csv", "time_s,accel_pct,clutch_pct,gear\n0,50,100,3\n3,50,100,3\n3.1,0,0,3\n3.5,0,0,4\n5,50,100,4\n10,50,100,4\n");
+    let s = summary_of(
+        &dir.path().join("scripted"),
+        &[
+            "--scenario",
+            "scripted",
+            "--inputs",
+            &inputs,
+            "--from-kmh",
+            "30",
+            "--gear",
+            "3",
+        ],
+    );
+    assert_eq!(s["scripted"]["final_gear"], 4.0);
+    // Compare the runs side by side.
+    let o = drivelab()
+        .args([
+            "compare",
+            dir.path().join("cruise").to_str().unwrap(),
+            dir.path().join("wot").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("fuel_l_per_100km") && text.contains("%)"),
+        "{text}"
+    );
+}
+
+#[test]
+fn bad_scenario_input_is_refused() {
+    let e = stderr_of(&["run", "--scenario", "warp-speed"]);
+    assert!(e.contains("warp-speed") && e.contains("coastdown"), "{e}");
+    let e = stderr_of(&["run", "--scenario", "scripted"]);
+    assert!(e.contains("--inputs"), "{e}");
+    let e = stderr_of(&[
+        "run",
+        "--scenario",
+        "cruise",
+        "--speed-kmh",
+        "60",
+        "--grade-pct",
+        "15",
+    ]);
+    assert!(e.contains("manages"), "{e}");
+    let e = stderr_of(&[
+        "run",
+        "--scenario",
+        "coastdown",
+        "--from-kmh",
+        "20",
+        "--to-kmh",
+        "15",
+    ]);
+    assert!(e.contains("coastdown"), "{e}");
+    let e = stderr_of(&["compare", "no/such/run", "other"]);
+    assert!(e.contains("summary.json"), "{e}");
+}

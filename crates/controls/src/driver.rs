@@ -19,7 +19,9 @@
 //! # Clutch (launch)
 //! The engagement rises with engine speed, `c = clamp((ω_e − ω_s)/(ω_f − ω_s), 0, 1)`, the way a
 //! driver slips the clutch and lets the engine pull — so at idle it is open, under load it slips
-//! near `ω_s…ω_f`, and it locks when the vehicle catches up. Once locked with the gearbox input
+//! near `ω_s…ω_f`, and it locks when the vehicle catches up. The bite point moves up with the
+//! accelerator, `ω_s = ω_s0 + pedal·(ω_s1 − ω_s0)` (width `ω_f − ω_s` fixed): a gentle start
+//! bites just above idle, a full-throttle start lets the engine rev to where it has torque. Once locked with the gearbox input
 //! above `ω_s` it is held fully closed. Off the accelerator with the gearbox input below
 //! `1.25·ω_s` (braking to a stop) the driver declutches, so the wheels never drag the engine
 //! below idle.
@@ -51,10 +53,13 @@ pub struct DriverParams {
     pub stop_speed_mps: f64,
     /// Brake pedal while holding at a stop, %.
     pub hold_brake_pct: f64,
-    /// Clutch engagement starts at this engine speed, rpm.
+    /// Clutch engagement starts at this engine speed with a light foot, rpm.
     pub clutch_engage_start_rpm: f64,
-    /// Clutch fully engaged at this engine speed, rpm.
+    /// Clutch fully engaged at this engine speed with a light foot, rpm.
     pub clutch_engage_full_rpm: f64,
+    /// Clutch engagement starts at this engine speed at full accelerator (a harder launch
+    /// lets the engine rev to where it has torque), rpm.
+    pub clutch_engage_start_full_pedal_rpm: f64,
 }
 
 impl DriverParams {
@@ -78,6 +83,16 @@ impl DriverParams {
             0.0,
             false,
         )?;
+        if self.clutch_engage_start_full_pedal_rpm < self.clutch_engage_start_rpm {
+            return Err(CoreError::param(
+                "driver.clutch_engage_start_full_pedal_rpm",
+                self.clutch_engage_start_full_pedal_rpm,
+                format!(
+                    "at least driver.clutch_engage_start_rpm ({})",
+                    self.clutch_engage_start_rpm
+                ),
+            ));
+        }
         if self.clutch_engage_full_rpm <= self.clutch_engage_start_rpm {
             return Err(CoreError::param(
                 "driver.clutch_engage_full_rpm",
@@ -196,18 +211,27 @@ impl Controller for Driver {
                 brake = (-u * p.brake_gain).min(1.0);
             }
         }
+        bus.set(id.accel, 100.0 * accel);
+        bus.set(id.brake, 100.0 * brake);
+        // The clutch follows the pedal as it really is (an override of the pedal counts).
+        let pedal = bus.get(id.accel) * 0.01;
         let we = bus.get(id.engine_speed);
         let w_in = bus.get(id.gb_in_speed);
-        let ws = p.clutch_engage_start_rpm * RPM_TO_RADPS;
-        let wf = p.clutch_engage_full_rpm * RPM_TO_RADPS;
+        let ws0 = p.clutch_engage_start_rpm * RPM_TO_RADPS;
+        let ws = (p.clutch_engage_start_rpm
+            + pedal.clamp(0.0, 1.0)
+                * (p.clutch_engage_start_full_pedal_rpm - p.clutch_engage_start_rpm))
+            * RPM_TO_RADPS;
+        let wf = ws + (p.clutch_engage_full_rpm - p.clutch_engage_start_rpm) * RPM_TO_RADPS;
         let locked = bus.get(id.clutch_state) >= 2.0;
-        let engage = if locked && w_in >= ws {
+        let coasting_down = pedal <= 0.0 && w_in < 1.25 * ws0;
+        let engage = if coasting_down {
+            0.0
+        } else if locked && w_in >= ws0 {
             1.0
         } else {
             ((we - ws) / (wf - ws)).clamp(0.0, 1.0)
         };
-        bus.set(id.accel, 100.0 * accel);
-        bus.set(id.brake, 100.0 * brake);
         bus.set(id.clutch, 100.0 * engage);
     }
     fn period_s(&self) -> f64 {

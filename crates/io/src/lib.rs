@@ -12,6 +12,7 @@ pub mod cycle_csv;
 pub mod embedded;
 pub mod error;
 pub mod results;
+pub mod time_table;
 pub mod vehicle_file;
 
 pub use error::IoError;

@@ -72,7 +72,11 @@ impl Recorder {
             c.truncate(keep);
         }
         self.last_step = if keep > 0 { Some(step) } else { None };
-        self.countdown = self.every - step % self.every - 1;
+        self.countdown = if keep > 0 {
+            self.every - step % self.every - 1
+        } else {
+            0
+        };
     }
 
     /// The trace so far.

@@ -164,6 +164,35 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// Starts the run rolling at `v` m/s in gear `g` (0: neutral) instead of at rest. Only
+    /// before the first step; the initial sample is taken again from the new state, so the
+    /// energy audit starts from its kinetic energy.
+    pub fn start_rolling(&mut self, g: usize, v: f64) -> Result<(), CoreError> {
+        if self.step != 0 {
+            return Err(CoreError::param(
+                "start_rolling",
+                self.step,
+                "a simulation that has not stepped yet",
+            ));
+        }
+        if !(v.is_finite() && v >= 0.0) || g > self.vehicle.gearbox.gears() {
+            return Err(CoreError::param(
+                "initial state",
+                format!("{v} m/s in gear {g}"),
+                format!(
+                    "a speed ≥ 0 and a gear from 0 to {}",
+                    self.vehicle.gearbox.gears()
+                ),
+            ));
+        }
+        self.vehicle.set_rolling(g, v);
+        self.recorder.truncate_after(-1.0, 0);
+        self.write_targets();
+        self.recorder
+            .sample(&self.vehicle.bus, 0, self.time(), true);
+        Ok(())
+    }
+
     /// Current simulation time, s.
     #[inline]
     pub fn time(&self) -> f64 {

@@ -220,6 +220,13 @@ impl Vehicle {
             wheel.inertia_kgm2 + chassis.mass_kg * r * r,
         ]);
         driveline.set_speed(ENGINE, engine.idle_speed.0);
+        // At rest in the start gear with the clutch open, as a vehicle waits at a stop.
+        let mut gearbox = gearbox;
+        gearbox.set_gear(p.tcu.start_gear.min(gearbox.gears()));
+        driveline.set_inertia(
+            GB_IN,
+            clutch.disc_inertia.0 + gearbox.inertia(gearbox.gear()).0,
+        );
         let bus = Bus::new(&registry);
         let mut v = Self {
             params: p.clone(),
@@ -499,6 +506,11 @@ impl Vehicle {
         }
         self.last_speed = v;
         self.publish(v, 0.0);
+    }
+
+    /// Auxiliary load torque at engine speed `w`.
+    pub fn aux_torque(&self, w: RadPerSec) -> NewtonMeters {
+        self.aux.torque(w)
     }
 
     /// Wheel radius, m.

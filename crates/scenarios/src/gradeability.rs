@@ -1,0 +1,209 @@
+//! Gradeability and startability.
+//!
+//! # Gradeability (closed form, per gear)
+//! In gear `g` at engine speed `ω` on the full-load curve the tractive force at the wheels is
+//! `F(ω) = (T_max(ω) − T_aux(ω))·i_g·i_fd·η_g·η_fd / r − ½ρ·CdA·v²` with `v = ω·r/(i_g·i_fd)`.
+//! Steady climbing on angle `α` needs `F = m·g·(sin α + f·cos α)`, so with `tan φ = f`
+//! `α = asin(F / (m·g·√(1 + f²))) − φ` — the exact trigonometric form, reported as a grade
+//! `100·tan α` in %. Each gear's limit is the maximum over the full-load curve (scanned finely
+//! between its points).
+//!
+//! # Startability (simulated)
+//! The vehicle stands on the grade in the start gear with the engine idling; the driver floors
+//! the accelerator and launches with the clutch. A start succeeds if the clutch locks within
+//! `max_slip_s` and the vehicle then accelerates forwards at `min_accel_mps2` or more. The
+//! highest such grade is found by bisection (to 0.1 %), between 0 and the start gear's
+//! gradeability.
+
+use drivelab_core::signal::Override;
+use drivelab_core::units::RadPerSec;
+use drivelab_core::CoreError;
+use drivelab_sim::simulation::Record;
+use drivelab_sim::{RunConfig, RunResult, Vehicle, VehicleParams};
+use serde_json::json;
+
+use crate::{constant_cycle, first_crossing, r6, simulation, Outcome};
+
+/// Startability criteria.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gradeability {
+    /// Longest clutch slip allowed for a start, s.
+    pub max_slip_s: f64,
+    /// Acceleration the vehicle must reach after lock-up, m/s².
+    pub min_accel_mps2: f64,
+}
+
+impl Default for Gradeability {
+    fn default() -> Self {
+        Self {
+            max_slip_s: 5.0,
+            min_accel_mps2: 0.1,
+        }
+    }
+}
+
+/// One gear's climbing limit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GearLimit {
+    pub gear: usize,
+    pub max_grade_pct: f64,
+    pub speed_kmh: f64,
+    pub engine_rpm: f64,
+}
+
+/// The steepest steady grade per gear, from the tractive force.
+pub fn max_grades(v: &Vehicle) -> Vec<GearLimit> {
+    let c = v.chassis();
+    let r = v.wheel_radius();
+    let (m, g, f) = (c.mass_kg, c.gravity, c.rolling_coeff);
+    let curve = v.engine.full_load_curve();
+    let (w_lo, w_hi) = (
+        curve.xs()[0].max(v.engine.idle_speed.0),
+        *curve.xs().last().unwrap_or(&0.0),
+    );
+    let mut out = Vec::new();
+    for gear in 1..=v.gearbox.gears() {
+        let ratio = v.gearbox.ratio(gear) * v.final_drive_ratio();
+        let eta = v.gearbox.efficiency(gear) * v.final_drive_efficiency();
+        let mut best = GearLimit {
+            gear,
+            max_grade_pct: f64::NEG_INFINITY,
+            speed_kmh: 0.0,
+            engine_rpm: 0.0,
+        };
+        let n = 2000;
+        for k in 0..=n {
+            let w = w_lo + (w_hi - w_lo) * k as f64 / n as f64;
+            let speed = w * r / ratio;
+            let t = (v.engine.max_torque(RadPerSec(w)) - v.aux_torque(RadPerSec(w))).0;
+            let force = t * ratio * eta / r - 0.5 * c.air_density * c.cda_m2 * speed * speed;
+            let s = force / (m * g * (1.0 + f * f).sqrt());
+            if s <= -1.0 || s >= 1.0 {
+                continue;
+            }
+            let alpha = s.asin() - f.atan();
+            let grade = 100.0 * alpha.tan();
+            if grade > best.max_grade_pct {
+                best = GearLimit {
+                    gear,
+                    max_grade_pct: grade,
+                    speed_kmh: speed * 3.6,
+                    engine_rpm: RadPerSec(w).rpm(),
+                };
+            }
+        }
+        out.push(best);
+    }
+    out
+}
+
+/// Tries a start on `grade_pct`; returns the run and whether it succeeded.
+fn try_start(
+    params: &VehicleParams,
+    grade_pct: f64,
+    s: &Gradeability,
+    base: &RunConfig,
+) -> Result<(RunResult, bool, Option<f64>), CoreError> {
+    let secs = s.max_slip_s + 5.0;
+    let cycle = constant_cycle("start-on-grade", 30.0 / 3.6, grade_pct, secs)?;
+    let mut cfg = base.clone();
+    cfg.record = Record::Signals(vec![
+        "Clutch_State_1".into(),
+        "Vehicle_Speed_mps".into(),
+        "Vehicle_Accel_mps2".into(),
+    ]);
+    let overrides = [
+        ("Driver_AccelPedal_pct", Override::Constant(100.0)),
+        ("Driver_BrakePedal_pct", Override::Constant(0.0)),
+    ];
+    let sim = simulation(params, cycle, &cfg, &overrides)?;
+    let run = sim.run();
+    let tr = &run.trace;
+    let state = tr.column("Clutch_State_1").unwrap_or(&[]);
+    let locked_at = first_crossing(&tr.time, state, 2.0);
+    let ok = match locked_at {
+        Some(tl) if tl <= s.max_slip_s => {
+            let v = tr.column("Vehicle_Speed_mps").unwrap_or(&[]);
+            // Forward and accelerating over the second after lock-up.
+            let i0 = tr.time.partition_point(|&x| x < tl);
+            let i1 = tr
+                .time
+                .partition_point(|&x| x < tl + 1.0)
+                .min(v.len().saturating_sub(1));
+            i1 > i0
+                && v[i0] > 0.0
+                && (v[i1] - v[i0]) / (tr.time[i1] - tr.time[i0]) >= s.min_accel_mps2
+        }
+        _ => false,
+    };
+    Ok((run, ok, locked_at))
+}
+
+/// Runs the gradeability and startability analysis.
+pub fn run(
+    params: &VehicleParams,
+    s: &Gradeability,
+    base: &RunConfig,
+) -> Result<Outcome, CoreError> {
+    if !(s.max_slip_s > 0.0
+        && s.max_slip_s <= 60.0
+        && s.min_accel_mps2 >= 0.0
+        && s.min_accel_mps2 < 5.0)
+    {
+        return Err(CoreError::param(
+            "startability",
+            format!("slip {} s, accel {} m/s²", s.max_slip_s, s.min_accel_mps2),
+            "a slip limit in (0, 60] s and an acceleration in [0, 5) m/s²",
+        ));
+    }
+    let v = Vehicle::build(params)?;
+    let limits = max_grades(&v);
+    let start_gear = params.tcu.start_gear;
+    let upper = limits
+        .get(start_gear - 1)
+        .map(|l| l.max_grade_pct)
+        .unwrap_or(0.0)
+        .max(0.0);
+    let (mut lo, mut hi) = (0.0, upper);
+    let (mut run, ok0, _) = try_start(params, 0.0, s, base)?;
+    if !ok0 {
+        return Err(CoreError::param(
+            "startability",
+            "0 %",
+            "a vehicle that can start on a flat road with these criteria",
+        ));
+    }
+    while hi - lo > 0.1 {
+        let mid = 0.5 * (lo + hi);
+        let (r, ok, _) = try_start(params, mid, s, base)?;
+        if ok {
+            lo = mid;
+            run = r;
+        } else {
+            hi = mid;
+        }
+    }
+    let (_, _, lock) = try_start(params, lo, s, base)?;
+    let per_gear: Vec<serde_json::Value> = limits
+        .iter()
+        .map(|l| json!({"gear": l.gear, "max_grade_pct": r6(l.max_grade_pct), "speed_kmh": r6(l.speed_kmh), "engine_rpm": r6(l.engine_rpm)}))
+        .collect();
+    let section = json!({
+        "max_grade_pct_by_gear": limits.iter().map(|l| r6(l.max_grade_pct)).collect::<Vec<_>>(),
+        "by_gear": per_gear,
+        "startability": {
+            "max_start_grade_pct": r6(lo),
+            "start_gear": start_gear,
+            "clutch_lock_s": lock.map(r6),
+            "max_slip_s": s.max_slip_s,
+            "min_accel_mps2": s.min_accel_mps2,
+        },
+    });
+    let cycle = constant_cycle("start-on-grade", 30.0 / 3.6, lo, s.max_slip_s + 5.0)?;
+    Ok(Outcome {
+        name: "gradeability",
+        run,
+        cycle,
+        section,
+    })
+}

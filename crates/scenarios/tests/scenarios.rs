@@ -1,0 +1,273 @@
+//! The scenarios against closed forms derived by hand, and the energy audit of every one.
+
+use drivelab_analysis::energy_audit;
+use drivelab_core::table::{Extrapolation, Table1D};
+use drivelab_core::units::{RadPerSec, KMH_TO_MPS};
+use drivelab_scenarios::{coastdown, cruise, gradeability, scripted, wot, Outcome};
+use drivelab_sim::{RunConfig, Vehicle, VehicleParams};
+
+fn bus() -> VehicleParams {
+    toml::from_str(include_str!("../../../data/presets/city-bus.toml")).unwrap()
+}
+
+fn num(o: &Outcome, key: &str) -> f64 {
+    o.section[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing in {}", o.section))
+}
+
+fn audit_closes(o: &Outcome) {
+    let a = energy_audit(&o.run.trace);
+    assert!(a.engine_positive > 0.0);
+    assert!(
+        a.residual.abs() < 1e-3 * a.engine_positive,
+        "{}: residual {} of {}",
+        o.name,
+        a.residual,
+        a.engine_positive
+    );
+}
+
+/// The fitted road load recovers the configured rolling and aero terms: `F0 = f·m·g`,
+/// `F2 = ½·ρ·CdA`, `F1 ≈ 0` (the bus has no speed-dependent rolling term).
+#[test]
+fn coastdown_fit_recovers_the_configured_road_load() {
+    let p = bus();
+    let o = coastdown::run(&p, &coastdown::Coastdown::default(), &RunConfig::default()).unwrap();
+    let c = &p.chassis;
+    let f0 = c.rolling_coeff * c.mass_kg * c.gravity_mps2;
+    let f2 = 0.5 * c.air_density_kg_per_m3 * c.cda_m2;
+    assert!(
+        (num(&o, "f0_n") - f0).abs() < 0.01 * f0,
+        "F0 {} vs {f0}",
+        num(&o, "f0_n")
+    );
+    assert!(
+        (num(&o, "f2_n_per_mps2") - f2).abs() < 0.01 * f2,
+        "F2 {} vs {f2}",
+        num(&o, "f2_n_per_mps2")
+    );
+    assert!(
+        num(&o, "f1_n_per_mps").abs() < 0.02 * f0 / 10.0,
+        "F1 {}",
+        num(&o, "f1_n_per_mps")
+    );
+    assert!((num(&o, "implied_cda_m2") - c.cda_m2).abs() < 0.01 * c.cda_m2);
+    assert!((num(&o, "implied_rolling_coeff") - c.rolling_coeff).abs() < 0.01 * c.rolling_coeff);
+    audit_closes(&o);
+}
+
+/// Gradeability falls with every upshift; the bus starts on a steep grade but not on one
+/// steeper than first gear can hold; a start just above the found limit fails.
+#[test]
+fn gradeability_and_startability_are_consistent() {
+    let p = bus();
+    let o = gradeability::run(
+        &p,
+        &gradeability::Gradeability::default(),
+        &RunConfig::default(),
+    )
+    .unwrap();
+    let by_gear: Vec<f64> = o.section["max_grade_pct_by_gear"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(by_gear.len(), 6);
+    assert!(by_gear.windows(2).all(|w| w[0] > w[1]), "{by_gear:?}");
+    assert!(
+        by_gear[0] > 15.0 && by_gear[0] < 30.0,
+        "first gear {}",
+        by_gear[0]
+    );
+    let start = o.section["startability"]["max_start_grade_pct"]
+        .as_f64()
+        .unwrap();
+    assert!(start > 5.0 && start < by_gear[0], "start grade {start}");
+    audit_closes(&o);
+}
+
+/// The closed-form limit itself: at the reported operating point, tractive force equals the
+/// climbing resistance.
+#[test]
+fn per_gear_limit_balances_the_forces() {
+    let p = bus();
+    let v = Vehicle::build(&p).unwrap();
+    let l = gradeability::max_grades(&v)[2];
+    let c = v.chassis();
+    let w = RadPerSec::from_rpm(l.engine_rpm);
+    let ratio = p.gearbox.ratios[2] * p.final_drive.ratio;
+    let eta = p.gearbox.efficiencies[2] * p.final_drive.efficiency;
+    let speed = l.speed_kmh * KMH_TO_MPS;
+    let trac = (v.engine.max_torque(w) - v.aux_torque(w)).0 * ratio * eta / v.wheel_radius()
+        - 0.5 * c.air_density * c.cda_m2 * speed * speed;
+    let a = (l.max_grade_pct / 100.0).atan();
+    let resist = c.mass_kg * c.gravity * (a.sin() + c.rolling_coeff * a.cos());
+    assert!((trac - resist).abs() < 1e-6 * resist, "{trac} vs {resist}");
+}
+
+/// The steady top speed at full throttle equals the power balance in top gear: the speed
+/// where the full-load tractive force equals the road load.
+#[test]
+fn wot_top_speed_matches_the_power_balance() {
+    let p = bus();
+    let o = wot::run(
+        &p,
+        &wot::Wot {
+            from_kmh: 0.0,
+            duration_s: 400.0,
+        },
+        &RunConfig::default(),
+    )
+    .unwrap();
+    let v = Vehicle::build(&p).unwrap();
+    let c = v.chassis();
+    let top = p.gearbox.ratios.len();
+    let ratio = p.gearbox.ratios[top - 1] * p.final_drive.ratio;
+    let eta = p.gearbox.efficiencies[top - 1] * p.final_drive.efficiency;
+    let r = v.wheel_radius();
+    let excess = |s: f64| {
+        let w = RadPerSec(s / r * ratio);
+        (v.engine.max_torque(w) - v.aux_torque(w)).0 * ratio * eta / r
+            - c.rolling_coeff * c.mass_kg * c.gravity
+            - 0.5 * c.air_density * c.cda_m2 * s * s
+    };
+    let (mut lo, mut hi) = (15.0, 40.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if excess(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let expected = lo * 3.6;
+    let held = num(&o, "speed_last_10s_kmh");
+    assert!(
+        (held - expected).abs() < 1.0,
+        "held {held} km/h, power balance {expected} km/h"
+    );
+    let t50 = num(&o, "t_0_50_s");
+    assert!(
+        t50 > 8.0 && t50 < 40.0,
+        "a 14 t 230 kW bus: 0-50 in {t50} s"
+    );
+    assert!(num(&o, "t_0_30_s") < t50 && t50 < num(&o, "t_0_80_s"));
+    assert!(num(&o, "distance_30s_m") > num(&o, "distance_10s_m"));
+    audit_closes(&o);
+}
+
+/// Steady cruise: the engine's mean power equals the road load over the driveline efficiency
+/// plus the auxiliaries; climbing costs more fuel.
+#[test]
+fn cruise_power_balance_and_grade_cost() {
+    let p = bus();
+    let flat = cruise::run(
+        &p,
+        &cruise::Cruise {
+            speed_kmh: 50.0,
+            grade_pct: 0.0,
+            ..Default::default()
+        },
+        &RunConfig::default(),
+    )
+    .unwrap();
+    let hill = cruise::run(
+        &p,
+        &cruise::Cruise {
+            speed_kmh: 50.0,
+            grade_pct: 2.0,
+            ..Default::default()
+        },
+        &RunConfig::default(),
+    )
+    .unwrap();
+    assert!(num(&hill, "fuel_l_per_100km") > 1.5 * num(&flat, "fuel_l_per_100km"));
+    let c = &p.chassis;
+    let s = num(&hill, "mean_speed_kmh") * KMH_TO_MPS;
+    let a = 0.02f64.atan();
+    let road = c.mass_kg * c.gravity_mps2 * (a.sin() + c.rolling_coeff * a.cos())
+        + 0.5 * c.air_density_kg_per_m3 * c.cda_m2 * s * s;
+    let g = num(&hill, "gear") as usize;
+    let eta = p.gearbox.efficiencies[g - 1] * p.final_drive.efficiency;
+    let w = RadPerSec::from_rpm(num(&hill, "engine_rpm"));
+    let p_engine = num(&hill, "engine_torque_nm") * w.0;
+    let expected = road * s / eta + p.auxiliaries.power_w;
+    assert!(
+        (p_engine - expected).abs() < 0.03 * expected,
+        "engine {p_engine} W vs balance {expected} W"
+    );
+    audit_closes(&flat);
+    audit_closes(&hill);
+}
+
+/// An impossible cruise is refused with the speed the vehicle manages.
+#[test]
+fn impossible_cruise_is_refused() {
+    let e = cruise::run(
+        &bus(),
+        &cruise::Cruise {
+            speed_kmh: 60.0,
+            grade_pct: 15.0,
+            ..Default::default()
+        },
+        &RunConfig::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("60 km/h on 15 %") && e.contains("manages"),
+        "{e}"
+    );
+}
+
+/// Seed 000's 3→4 upshift by hand: the lever moves from 3 to 4 with the clutch open and the
+/// accelerator released, then load comes back.
+#[test]
+fn scripted_manual_upshift() {
+    let p = bus();
+    let tab = |ts: &[f64], vs: &[f64]| {
+        Table1D::new("t", ts.to_vec(), vs.to_vec(), Extrapolation::Clamp).unwrap()
+    };
+    let s = scripted::Scripted {
+        inputs: vec![
+            (
+                "accel_pct".into(),
+                tab(
+                    &[0.0, 3.0, 3.1, 5.0, 5.5, 10.0],
+                    &[50.0, 50.0, 0.0, 0.0, 50.0, 50.0],
+                ),
+            ),
+            (
+                "clutch_pct".into(),
+                tab(
+                    &[0.0, 3.1, 3.2, 4.5, 5.0, 10.0],
+                    &[100.0, 100.0, 0.0, 0.0, 100.0, 100.0],
+                ),
+            ),
+            (
+                "gear".into(),
+                tab(&[0.0, 3.5, 3.51, 10.0], &[3.0, 3.0, 4.0, 4.0]),
+            ),
+        ],
+        from_kmh: 30.0,
+        gear: 3,
+    };
+    let o = scripted::run(&p, &s, &RunConfig::default()).unwrap();
+    assert_eq!(num(&o, "final_gear"), 4.0);
+    let tr = &o.run.trace;
+    let gear_at = |t: f64| drivelab_scenarios::value_at(tr, "Gearbox_Gear_1", t).unwrap();
+    assert_eq!(gear_at(2.0), 3.0);
+    assert_eq!(
+        gear_at(3.7),
+        0.0,
+        "neutral while the lever moves (shift time)"
+    );
+    assert_eq!(gear_at(8.0), 4.0);
+    assert!(
+        num(&o, "final_speed_kmh") > 30.0,
+        "load back on: the bus accelerates in 4th"
+    );
+    audit_closes(&o);
+}
