@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use drivelab_analysis::{summarize, RunContext, Summary};
 use drivelab_core::signal::Override;
-use drivelab_io::{cycle_csv, embedded, results, time_table, vehicle_file};
+use drivelab_io::{cycle_csv, embedded, mission_csv, results, time_table, vehicle_file};
 use drivelab_scenarios::{coastdown, cruise, gradeability, scripted, wot, Outcome, SCENARIOS};
 use drivelab_sim::simulation::Record;
 use drivelab_sim::{RunConfig, RunResult, Simulation, Vehicle, VehicleParams};
@@ -73,6 +73,7 @@ enum Command {
 enum ListWhat {
     Presets,
     Cycles,
+    Missions,
     Signals,
     Scenarios,
 }
@@ -88,6 +89,10 @@ struct RunArgs {
     /// Embedded cycle name or CSV file (time_s,speed_kmh[,grade_pct]) for drive-cycle.
     #[arg(long, default_value = "manhattan_bus")]
     cycle: String,
+    /// drive-cycle: a distance-based mission (long_haul, citybus_urban, … or a CSV
+    /// distance_m,speed_kmh,grade_pct,stop_s) instead of --cycle.
+    #[arg(long)]
+    mission: Option<String>,
     /// cruise: speed, km/h.
     #[arg(long, default_value_t = 50.0)]
     speed_kmh: f64,
@@ -141,6 +146,7 @@ impl Default for RunArgs {
             vehicle: "city-bus".into(),
             scenario: "drive-cycle".into(),
             cycle: "manhattan_bus".into(),
+            mission: None,
             speed_kmh: 50.0,
             grade_pct: 0.0,
             from_kmh: None,
@@ -250,6 +256,44 @@ fn run_scenario(
 ) -> Result<ScenarioRun, Box<dyn std::error::Error>> {
     let started = Instant::now();
     let outcome = match a.scenario.as_str() {
+        "drive-cycle" if a.mission.is_some() => {
+            let mission = mission_csv::load_mission(a.mission.as_deref().unwrap_or_default())?;
+            let limits = mission_csv::truck_accel_limits()?;
+            let (name, km, stops) = (
+                mission.name.clone(),
+                mission.length() / 1000.0,
+                mission.stops(),
+            );
+            let sim = Simulation::with_mission(params, mission, limits, cfg)?;
+            let started = Instant::now();
+            let mut sim = sim;
+            while !sim.finished() {
+                sim.advance(100_000);
+            }
+            let (done, served) = sim.mission_progress().unwrap_or((false, 0));
+            let wall = started.elapsed().as_secs_f64();
+            let result = sim.into_result();
+            // The mission's reference for the summary: its name and length (a 1 s stand-in
+            // cycle covering exactly that distance).
+            let cycle =
+                drivelab_sim::DriveCycle::new(&name, vec![0.0, 1.0], vec![km * 1000.0; 2], vec![])?;
+            let section = serde_json::json!({ "name": name, "length_km": km, "stops": stops, "stops_served": served, "completed": done });
+            if !done {
+                return Err(format!("mission {name} not completed within its time limit ({served} of {stops} stops served): the vehicle cannot drive it").into());
+            }
+            let outcome = Outcome {
+                name: "mission",
+                run: result.clone(),
+                cycle: cycle.clone(),
+                section,
+            };
+            return Ok(ScenarioRun {
+                result,
+                wall,
+                cycle,
+                outcome: Some(outcome),
+            });
+        }
         "drive-cycle" => {
             let cycle = cycle_csv::load_cycle(&a.cycle)?;
             let sim = Simulation::new(params, cycle.clone(), cfg)?;
@@ -569,6 +613,9 @@ fn list(what: ListWhat, vehicle: &str) -> Res {
             .iter()
             .for_each(|(n, d, _)| println!("{n:<20} {d}")),
         ListWhat::Cycles => embedded::CYCLES
+            .iter()
+            .for_each(|(n, d, _)| println!("{n:<20} {d}")),
+        ListWhat::Missions => embedded::MISSIONS
             .iter()
             .for_each(|(n, d, _)| println!("{n:<20} {d}")),
         ListWhat::Scenarios => SCENARIOS.iter().for_each(|(n, d)| println!("{n:<20} {d}")),

@@ -356,3 +356,28 @@ fn bad_scenario_input_is_refused() {
     let e = stderr_of(&["compare", "no/such/run", "other"]);
     assert!(e.contains("summary.json"), "{e}");
 }
+
+#[test]
+fn missions_are_listed_driven_and_refused_when_unknown() {
+    let o = drivelab().args(["list", "missions"]).output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains("long_haul") && s.contains("citybus_urban"),
+        "{s}"
+    );
+    let e = stderr_of(&["run", "--mission", "moon_base"]);
+    assert!(
+        e.contains("moon_base") && e.contains("citybus_urban"),
+        "{e}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "short.csv", "distance_m,speed_kmh,grade_pct,stop_s\n0,0,0,3\n1,30,1,0\n300,30,-1,0\n600,0,0,5\n601,20,0,0\n700,20,0,0\n");
+    let m = summary_of(&dir.path().join("m"), &["--mission", &f]);
+    assert_eq!(m["mission"]["completed"], true);
+    assert_eq!(m["mission"]["stops_served"], 2);
+    assert!(
+        (m["distance_km"].as_f64().unwrap() - 0.7).abs() < 0.01,
+        "{}",
+        m["distance_km"]
+    );
+}

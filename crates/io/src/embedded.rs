@@ -52,3 +52,28 @@ pub fn preset(name: &str) -> Option<&'static str> {
 pub fn cycle(name: &str) -> Option<&'static str> {
     CYCLES.iter().find(|c| c.0 == name).map(|c| c.2)
 }
+
+macro_rules! missions {
+    ($( $name:literal => $desc:literal ),* $(,)?) => {
+        /// (name, description, CSV text) of each embedded distance-based mission (VECTO, EUPL).
+        pub const MISSIONS: &[(&str, &str, &str)] = &[
+            $( ($name, $desc, include_str!(concat!("../../../data/missions/", $name, ".csv"))), )*
+        ];
+    };
+}
+
+missions! {
+    "long_haul" => "VECTO long haul, 108.2 km, 6 stops",
+    "regional_delivery" => "VECTO regional delivery, 25.8 km, 6 stops",
+    "urban_delivery" => "VECTO urban delivery, 27.8 km, 27 stops",
+    "municipal_utility" => "VECTO municipal utility (refuse), 10.0 km, 58 stops",
+    "construction" => "VECTO construction, 21.2 km, 23 stops",
+    "citybus_heavy_urban" => "VECTO city bus heavy urban, 30.5 km, 155 stops",
+    "citybus_urban" => "VECTO city bus urban, 39.6 km, 121 stops",
+    "citybus_suburban" => "VECTO city bus suburban, 23.5 km, 47 stops",
+    "interurban_bus" => "VECTO interurban bus, 123.6 km, 89 stops",
+    "coach" => "VECTO coach, 275.2 km, 12 stops",
+}
+
+/// VECTO's declaration truck driver acceleration limits (`Truck.vacc`, EUPL).
+pub const TRUCK_VACC: &[u8] = include_bytes!("../../../data/vecto-source/Truck.vacc");

@@ -11,6 +11,7 @@
 pub mod cycle_csv;
 pub mod embedded;
 pub mod error;
+pub mod mission_csv;
 pub mod results;
 pub mod time_table;
 pub mod vehicle_file;

@@ -1,4 +1,5 @@
-//! A run: a vehicle driven through a time-based cycle at a fixed step, recorded.
+//! A run: a vehicle driven through a time-based cycle or a distance-based mission at a fixed
+//! step, recorded.
 //!
 //! Time advances as `t_k = t_0 + k·h` (an integer step count, never an accumulated sum), so
 //! runs at the same step are reproducible to the bit and the end time is hit exactly.
@@ -8,6 +9,7 @@ use drivelab_core::trace::Trace;
 use drivelab_core::CoreError;
 
 use crate::cycle::{Cursor, DriveCycle};
+use crate::mission::{AccelLimits, Mission, MissionState};
 use crate::recorder::Recorder;
 use crate::signals::{ALWAYS_RECORDED, DEFAULT_RECORDED};
 use crate::vehicle::{Vehicle, VehicleParams};
@@ -59,12 +61,25 @@ pub struct RunResult {
     pub duration_s: f64,
 }
 
+/// What the vehicle is asked to follow (one per simulation: variant sizes do not matter).
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+enum Targets {
+    /// A time-based cycle with its look-up cursors (now and the preview ahead).
+    Time {
+        cycle: DriveCycle,
+        cursor: Cursor,
+        ahead: Cursor,
+    },
+    /// A distance-based mission and its driving state.
+    Distance(Box<MissionState>),
+}
+
 /// A saved state to continue from.
 #[derive(Debug, Clone)]
 pub struct Snapshot {
     vehicle: Vehicle,
-    cursor: Cursor,
-    ahead: Cursor,
+    targets: Targets,
     step: u64,
 }
 
@@ -72,9 +87,10 @@ pub struct Snapshot {
 #[derive(Debug, Clone)]
 pub struct Simulation {
     pub vehicle: Vehicle,
-    cycle: DriveCycle,
-    cursor: Cursor,
-    ahead: Cursor,
+    targets: Targets,
+    /// What is driven, for reports: name and reference distance (m).
+    reference: (String, f64),
+    start_time: f64,
     step: u64,
     total_steps: u64,
     h: f64,
@@ -83,10 +99,58 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// Assembles a run; fails on invalid parameters, an unknown signal or a bad step.
+    /// Assembles a run on a time-based cycle; fails on invalid parameters, an unknown signal
+    /// or a bad step.
     pub fn new(
         params: &VehicleParams,
         cycle: DriveCycle,
+        cfg: &RunConfig,
+    ) -> Result<Self, CoreError> {
+        let steps = (cycle.duration() / cfg.step_s).round() as u64;
+        let reference = (cycle.name.clone(), cycle.distance());
+        let start = cycle.start_time();
+        Self::assemble(
+            params,
+            Targets::Time {
+                cycle,
+                cursor: Cursor::default(),
+                ahead: Cursor::default(),
+            },
+            reference,
+            start,
+            steps,
+            cfg,
+        )
+    }
+
+    /// Assembles a run on a distance-based mission, driven with the given acceleration limits.
+    /// The run ends when the mission is done, or at a time limit (twice the nominal time plus
+    /// five minutes) for a vehicle that cannot finish it.
+    pub fn with_mission(
+        params: &VehicleParams,
+        mission: Mission,
+        limits: AccelLimits,
+        cfg: &RunConfig,
+    ) -> Result<Self, CoreError> {
+        let limit_s = 2.0 * mission.nominal_time() + 300.0;
+        let steps = (limit_s / cfg.step_s).round() as u64;
+        let reference = (mission.name.clone(), mission.length());
+        Self::assemble(
+            params,
+            Targets::Distance(Box::new(MissionState::new(mission, limits))),
+            reference,
+            0.0,
+            steps,
+            cfg,
+        )
+    }
+
+    fn assemble(
+        params: &VehicleParams,
+        targets: Targets,
+        reference: (String, f64),
+        start_time: f64,
+        total_steps: u64,
         cfg: &RunConfig,
     ) -> Result<Self, CoreError> {
         if !(cfg.step_s.is_finite() && cfg.step_s > 0.0 && cfg.step_s <= 0.1) {
@@ -145,14 +209,18 @@ impl Simulation {
         for n in ALWAYS_RECORDED {
             add(reg.lookup(n)?);
         }
-        let total_steps = (cycle.duration() / cfg.step_s).round() as u64;
         let every = ((1.0 / cfg.record_hz) / cfg.step_s).round().max(1.0) as u64;
-        let recorder = Recorder::new(reg, ids, every, (total_steps / every + 2) as usize);
+        // Reserve for the expected length (a mission's limit is generous: reserve half of it).
+        let expected = match targets {
+            Targets::Time { .. } => total_steps / every + 2,
+            Targets::Distance(_) => total_steps / every / 2 + 2,
+        };
+        let recorder = Recorder::new(reg, ids, every, expected as usize);
         let mut sim = Self {
             vehicle,
-            cycle,
-            cursor: Cursor::default(),
-            ahead: Cursor::default(),
+            targets,
+            reference,
+            start_time,
             step: 0,
             total_steps,
             h: cfg.step_s,
@@ -196,7 +264,7 @@ impl Simulation {
     /// Current simulation time, s.
     #[inline]
     pub fn time(&self) -> f64 {
-        self.cycle.start_time() + self.step as f64 * self.h
+        self.start_time + self.step as f64 * self.h
     }
     /// Steps taken.
     pub fn steps(&self) -> u64 {
@@ -206,27 +274,51 @@ impl Simulation {
     pub fn total_steps(&self) -> u64 {
         self.total_steps
     }
-    /// Whether the cycle is over.
+    /// Whether the run is over: the cycle's end, or a mission done (or out of time).
     pub fn finished(&self) -> bool {
-        self.step >= self.total_steps
+        self.step >= self.total_steps || matches!(&self.targets, Targets::Distance(m) if m.done())
     }
-    /// The cycle being driven.
-    pub fn cycle(&self) -> &DriveCycle {
-        &self.cycle
+    /// Name and reference distance (m) of what is driven.
+    pub fn reference(&self) -> (&str, f64) {
+        (&self.reference.0, self.reference.1)
+    }
+    /// For a mission: whether it was completed, and the stops served.
+    pub fn mission_progress(&self) -> Option<(bool, usize)> {
+        match &self.targets {
+            Targets::Distance(m) => Some((m.done(), m.stops_served())),
+            Targets::Time { .. } => None,
+        }
     }
 
     #[inline]
     fn write_targets(&mut self) {
         let t = self.time();
-        let (v, grade) = self.cursor.at(&self.cycle, t);
-        let v_ahead = self.ahead.speed_at(&self.cycle, t + self.preview);
-        let ids = *self.vehicle.scenario_ids();
+        let sids = *self.vehicle.scenario_ids();
+        let (v, a, grade) = match &mut self.targets {
+            Targets::Time {
+                cycle,
+                cursor,
+                ahead,
+            } => {
+                let (v, grade) = cursor.at(cycle, t);
+                let v_ahead = ahead.speed_at(cycle, t + self.preview);
+                (v, (v_ahead - v) / self.preview, grade)
+            }
+            Targets::Distance(m) => {
+                let pid = self.vehicle.ids();
+                let (s, speed) = (
+                    self.vehicle.bus.get(pid.distance),
+                    self.vehicle.bus.get(pid.speed),
+                );
+                m.step(s, speed, self.h)
+            }
+        };
         let bus = &mut self.vehicle.bus;
         bus.set_time(t);
-        bus.set(ids.target_speed, v);
-        bus.set(ids.target_speed_kmh, v * 3.6);
-        bus.set(ids.target_accel, (v_ahead - v) / self.preview);
-        bus.set(ids.grade, grade);
+        bus.set(sids.target_speed, v);
+        bus.set(sids.target_speed_kmh, v * 3.6);
+        bus.set(sids.target_accel, a);
+        bus.set(sids.grade, grade);
     }
 
     /// One fixed step (the documented step order; see `vehicle`).
@@ -245,10 +337,10 @@ impl Simulation {
         self.recorder.sample(&self.vehicle.bus, self.step, t1, end);
     }
 
-    /// Runs `n` steps (or to the end of the cycle).
+    /// Runs `n` steps (or to the end of the run).
     pub fn advance(&mut self, n: u64) {
         let stop = self.step.saturating_add(n).min(self.total_steps);
-        while self.step < stop {
+        while self.step < stop && !self.finished() {
             self.step();
         }
     }
@@ -286,8 +378,7 @@ impl Simulation {
     pub fn snapshot(&self) -> Snapshot {
         Snapshot {
             vehicle: self.vehicle.clone(),
-            cursor: self.cursor,
-            ahead: self.ahead,
+            targets: self.targets.clone(),
             step: self.step,
         }
     }
@@ -295,8 +386,7 @@ impl Simulation {
     /// Returns to a saved state; samples recorded after it are dropped.
     pub fn restore(&mut self, s: &Snapshot) {
         self.vehicle = s.vehicle.clone();
-        self.cursor = s.cursor;
-        self.ahead = s.ahead;
+        self.targets = s.targets.clone();
         self.step = s.step;
         let t = self.time();
         self.recorder.truncate_after(t, s.step);
