@@ -61,6 +61,18 @@ enum Command {
         #[arg(required = true, num_args = 2..)]
         runs: Vec<PathBuf>,
     },
+    /// Write a self-contained HTML report of one run, or of several overlaid.
+    #[command(
+        after_help = "Examples:\n  drivelab report drivelab-out/city-bus-manhattan_bus\n  drivelab report out/a out/b -o compare.html"
+    )]
+    Report {
+        /// Run folders (summary.json, timeseries.csv, vehicle.toml).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Output file [default: report.html in the first run folder].
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
     /// Validate a vehicle file without running it.
     #[command(after_help = "Example:\n  drivelab check data/presets/city-bus.toml")]
     Check {
@@ -172,6 +184,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run(&a),
         Command::List { what, vehicle } => list(what, &vehicle),
         Command::Compare { runs } => compare(&runs),
+        Command::Report { runs, out } => report(&runs, out),
         Command::Check { vehicle } => check(&vehicle),
     };
     match result {
@@ -426,6 +439,8 @@ fn run(a: &RunArgs) -> Res {
     }
     results::write_trace_csv(&out.join("timeseries.csv"), &result.trace)?;
     results::write_json(&out.join("summary.json"), &json)?;
+    let toml = vehicle_file::to_toml(&params)?;
+    results::write_atomic(&out.join("vehicle.toml"), |w| w.write_all(toml.as_bytes()))?;
     if !a.quiet {
         print_summary(&summary);
         if let Some(o) = &outcome {
@@ -473,6 +488,44 @@ fn flatten(v: &serde_json::Value, prefix: &str) -> Vec<(String, String)> {
         serde_json::Value::String(s) => vec![(prefix.to_string(), s.clone())],
         other => vec![(prefix.to_string(), other.to_string())],
     }
+}
+
+fn report(runs: &[PathBuf], out: Option<PathBuf>) -> Res {
+    let mut data = Vec::new();
+    for r in runs {
+        let sp = r.join("summary.json");
+        let text = std::fs::read_to_string(&sp).map_err(|e| {
+            format!(
+                "{}: {e} (expected a run folder written by drivelab run)",
+                sp.display()
+            )
+        })?;
+        let summary: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", sp.display()))?;
+        let trace = results::read_trace_csv(&r.join("timeseries.csv"))?;
+        let vp = r.join("vehicle.toml");
+        let vehicle = if vp.exists() {
+            Some(vehicle_file::load_vehicle(vp.to_str().unwrap_or_default())?)
+        } else {
+            None
+        };
+        let name = r
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("run")
+            .to_string();
+        data.push(drivelab_report::RunData {
+            name,
+            summary,
+            trace,
+            vehicle,
+        });
+    }
+    let html = drivelab_report::render(&data);
+    let path = out.unwrap_or_else(|| runs[0].join("report.html"));
+    results::write_atomic(&path, |w| w.write_all(html.as_bytes()))?;
+    println!("report: {}", path.display());
+    Ok(())
 }
 
 fn compare(runs: &[PathBuf]) -> Res {

@@ -381,3 +381,31 @@ fn missions_are_listed_driven_and_refused_when_unknown() {
         m["distance_km"]
     );
 }
+
+#[test]
+fn report_embeds_runs_and_saves_the_vehicle() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    summary_of(&a, &[]);
+    assert!(
+        a.join("vehicle.toml").exists(),
+        "the run keeps the vehicle it drove"
+    );
+    drivelab()
+        .args(["check", a.join("vehicle.toml").to_str().unwrap()])
+        .assert()
+        .success();
+    let out = dir.path().join("r.html");
+    drivelab()
+        .args(["report", a.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .assert()
+        .success();
+    let html = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        html.contains("uPlot")
+            && html.contains("\"runs\":[\"a\"]")
+            && html.contains("bsfc_g_per_kwh")
+    );
+    let e = stderr_of(&["report", dir.path().join("missing").to_str().unwrap()]);
+    assert!(e.contains("summary.json"), "{e}");
+}

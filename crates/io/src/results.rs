@@ -35,6 +35,14 @@ pub fn write_atomic(
         w.flush().map_err(fs_err(path))?;
     }
     tmp.as_file().sync_all().map_err(fs_err(path))?;
+    // Temporary files are private; a result is an ordinary file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(fs_err(path))?;
+    }
     tmp.persist(path).map_err(|e| IoError::Fs {
         path: path.to_path_buf(),
         source: e.error,

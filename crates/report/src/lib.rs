@@ -1,0 +1,307 @@
+//! # drivelab-report
+//!
+//! Self-contained HTML reports of one or more runs: the summary table (runs side by side with
+//! deltas to the first), time charts (speed vs target, engine speed, gear, engine torque,
+//! clutch state, fuel rate) with runs overlaid, the engine operating points on the BSFC map,
+//! and the energy audit as a chart.
+//!
+//! **Key design decision:** the page is one file with everything inside — the data as JSON,
+//! the uPlot charting library (MIT, `assets/`) for the time charts, and a few lines of canvas
+//! drawing for the map and the audit — so it opens in any browser, offline, years later.
+//! Rendering is a pure function of the runs; writing the file is `drivelab-io`'s job.
+
+use drivelab_core::trace::Trace;
+use drivelab_core::units::{NewtonMeters, RadPerSec};
+use drivelab_sim::VehicleParams;
+use serde_json::{json, Value};
+
+const UPLOT_JS: &str = include_str!("../assets/uPlot.iife.min.js");
+const UPLOT_CSS: &str = include_str!("../assets/uPlot.min.css");
+/// Most points per series in a chart (longer traces are decimated by stride).
+pub const MAX_POINTS: usize = 4000;
+
+/// One run as the report sees it.
+#[derive(Debug, Clone)]
+pub struct RunData {
+    /// Label (the run folder's name).
+    pub name: String,
+    /// Its `summary.json`.
+    pub summary: Value,
+    /// Its `timeseries.csv`.
+    pub trace: Trace,
+    /// The vehicle it drove (`vehicle.toml`), for the BSFC map.
+    pub vehicle: Option<VehicleParams>,
+}
+
+/// The time charts: (title, signal, unit).
+const CHARTS: &[(&str, &str, &str)] = &[
+    ("Vehicle speed", "Vehicle_Speed_kmh", "km/h"),
+    ("Engine speed", "Engine_Speed_rpm", "rpm"),
+    ("Gear", "Gearbox_Gear_1", "-"),
+    ("Engine torque", "Engine_Torque_Nm", "N·m"),
+    (
+        "Clutch state (0 open, 1 slipping, 2 locked)",
+        "Clutch_State_1",
+        "-",
+    ),
+    ("Fuel rate", "Engine_FuelRate_gps", "g/s"),
+];
+
+/// Energy audit categories (key in `energy_kwh`, label).
+const AUDIT: &[(&str, &str)] = &[
+    ("auxiliaries", "auxiliaries"),
+    ("clutch", "clutch slip"),
+    ("gearbox", "gearbox"),
+    ("final_drive", "axle"),
+    ("brakes", "brakes"),
+    ("aero", "aero"),
+    ("rolling", "rolling"),
+    ("grade", "grade"),
+    ("kinetic_change", "kinetic change"),
+    ("engine_negative", "engine braking"),
+    ("residual", "residual"),
+];
+
+/// Flattens a JSON value into (dotted key, value) pairs.
+pub fn flatten(v: &Value, prefix: &str) -> Vec<(String, Value)> {
+    let key = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
+    match v {
+        Value::Object(m) => m.iter().flat_map(|(k, x)| flatten(x, &key(k))).collect(),
+        Value::Array(xs) if xs.iter().all(Value::is_number) => vec![(
+            prefix.to_string(),
+            Value::String(
+                xs.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            ),
+        )],
+        Value::Array(xs) => xs
+            .iter()
+            .enumerate()
+            .flat_map(|(i, x)| flatten(x, &key(&i.to_string())))
+            .collect(),
+        other => vec![(prefix.to_string(), other.clone())],
+    }
+}
+
+/// Linear interpolation of a trace column at `t` (None outside the trace).
+fn sample(time: &[f64], y: &[f64], t: f64) -> Option<f64> {
+    if time.is_empty() || t < time[0] || t > time[time.len() - 1] {
+        return None;
+    }
+    let i = time.partition_point(|&x| x <= t).clamp(1, time.len() - 1);
+    let f = (t - time[i - 1]) / (time[i] - time[i - 1]);
+    Some(y[i - 1] + f * (y[i] - y[i - 1]))
+}
+
+/// Common time grid (the longest run's, decimated) and each chart's series on it.
+fn charts(runs: &[RunData]) -> Value {
+    let longest = runs
+        .iter()
+        .max_by(|a, b| a.trace.time.len().cmp(&b.trace.time.len()));
+    let Some(base) = longest else {
+        return json!([]);
+    };
+    let stride = base.trace.time.len().div_ceil(MAX_POINTS).max(1);
+    let grid: Vec<f64> = base.trace.time.iter().step_by(stride).copied().collect();
+    let mut out = Vec::new();
+    for (title, signal, unit) in CHARTS {
+        let mut series = Vec::new();
+        for r in runs {
+            if let Some(col) = r.trace.column(signal) {
+                let ys: Vec<Value> = grid
+                    .iter()
+                    .map(|&t| sample(&r.trace.time, col, t).map_or(Value::Null, |v| json!(v)))
+                    .collect();
+                series.push(json!({"label": r.name, "data": ys}));
+            }
+            if *signal == "Vehicle_Speed_kmh" {
+                if let Some(col) = r.trace.column("Cycle_TargetSpeed_kmh") {
+                    let ys: Vec<Value> = grid
+                        .iter()
+                        .map(|&t| sample(&r.trace.time, col, t).map_or(Value::Null, |v| json!(v)))
+                        .collect();
+                    series.push(
+                        json!({"label": format!("{} target", r.name), "data": ys, "dash": true}),
+                    );
+                }
+            }
+        }
+        if !series.is_empty() {
+            out.push(json!({"title": title, "unit": unit, "x": grid, "series": series}));
+        }
+    }
+    Value::Array(out)
+}
+
+/// The BSFC map of a vehicle's engine on a grid (g/kWh; null where the engine cannot run).
+fn bsfc_map(p: &VehicleParams) -> Option<Value> {
+    let engine = p.engine.build().ok()?;
+    let fl = &p.engine.full_load;
+    let (n_lo, n_hi) = (p.engine.idle_speed_rpm, *fl.speed_rpm.last()?);
+    let t_hi = fl.torque_nm.iter().copied().fold(0.0, f64::max);
+    let (nx, ny) = (48, 36);
+    let speeds: Vec<f64> = (0..nx)
+        .map(|i| n_lo + (n_hi - n_lo) * i as f64 / (nx - 1) as f64)
+        .collect();
+    let torques: Vec<f64> = (0..ny)
+        .map(|j| t_hi * (j as f64 + 0.5) / ny as f64)
+        .collect();
+    let cells: Vec<Vec<Value>> = speeds
+        .iter()
+        .map(|&n| {
+            let w = RadPerSec::from_rpm(n);
+            let tmax = engine.max_torque(w).0;
+            torques
+                .iter()
+                .map(|&t| {
+                    if t > tmax || t <= 0.0 {
+                        return Value::Null;
+                    }
+                    let fuel_gph = engine.fuel_rate(w, NewtonMeters(t)).0 * 3.6e6;
+                    let kw = t * w.0 / 1000.0;
+                    json!((fuel_gph / kw * 10.0).round() / 10.0)
+                })
+                .collect()
+        })
+        .collect();
+    Some(
+        json!({"speed_rpm": speeds, "torque_nm": torques, "bsfc_g_per_kwh": cells, "full_load": {"speed_rpm": fl.speed_rpm, "torque_nm": fl.torque_nm}}),
+    )
+}
+
+/// Engine operating points of a run (decimated), where the engine delivers torque.
+fn operating_points(r: &RunData) -> Value {
+    let (Some(n), Some(t)) = (
+        r.trace.column("Engine_Speed_rpm"),
+        r.trace.column("Engine_Torque_Nm"),
+    ) else {
+        return json!([]);
+    };
+    let stride = n.len().div_ceil(MAX_POINTS).max(1);
+    let pts: Vec<[f64; 2]> = n
+        .iter()
+        .zip(t)
+        .step_by(stride)
+        .filter(|(_, t)| **t > 0.0)
+        .map(|(n, t)| [(n * 10.0).round() / 10.0, (t * 10.0).round() / 10.0])
+        .collect();
+    json!(pts)
+}
+
+/// The summary rows: every key of any run, each run's value (with the delta to the first run).
+fn summary_rows(runs: &[RunData]) -> Value {
+    let flat: Vec<Vec<(String, Value)>> = runs.iter().map(|r| flatten(&r.summary, "")).collect();
+    let mut keys: Vec<String> = Vec::new();
+    for f in &flat {
+        for (k, _) in f {
+            if !keys.contains(k) {
+                keys.push(k.clone());
+            }
+        }
+    }
+    let rows: Vec<Value> = keys
+        .iter()
+        .map(|k| {
+            let vals: Vec<Value> = flat
+                .iter()
+                .map(|f| {
+                    f.iter()
+                        .find(|(x, _)| x == k)
+                        .map(|(_, v)| v.clone())
+                        .unwrap_or(Value::Null)
+                })
+                .collect();
+            json!({"key": k, "values": vals})
+        })
+        .collect();
+    Value::Array(rows)
+}
+
+/// Renders the report page.
+pub fn render(runs: &[RunData]) -> String {
+    let audit: Vec<Value> = runs
+        .iter()
+        .map(|r| {
+            let e = &r.summary["energy_kwh"];
+            json!({"run": r.name, "engine_positive": e["engine_positive"], "items": AUDIT.iter().map(|(k, label)| json!([label, e[*k]])).collect::<Vec<_>>()})
+        })
+        .collect();
+    let payload = json!({
+        "runs": runs.iter().map(|r| r.name.clone()).collect::<Vec<_>>(),
+        "summary": summary_rows(runs),
+        "charts": charts(runs),
+        "bsfc": runs.iter().find_map(|r| r.vehicle.as_ref().and_then(bsfc_map)),
+        "points": runs.iter().map(|r| json!({"run": r.name, "points": operating_points(r)})).collect::<Vec<_>>(),
+        "audit": audit,
+    });
+    let data = payload.to_string().replace("</", "<\\/");
+    let title = runs
+        .iter()
+        .map(|r| r.name.as_str())
+        .collect::<Vec<_>>()
+        .join(" vs ");
+    PAGE.replace("{{TITLE}}", &html_escape(&title))
+        .replace("{{UPLOT_CSS}}", UPLOT_CSS)
+        .replace("{{UPLOT_JS}}", UPLOT_JS)
+        .replace("{{DATA}}", &data)
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+const PAGE: &str = include_str!("page.html");
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(name: &str, speeds: &[f64]) -> RunData {
+        let n = speeds.len();
+        RunData {
+            name: name.into(),
+            summary: json!({"fuel_kg": 1.0, "energy_kwh": {"engine_positive": 2.0, "aero": 1.0}, "wot": {"t_0_50_s": 10.0}}),
+            trace: Trace {
+                time: (0..n).map(|i| i as f64).collect(),
+                names: vec![
+                    "Vehicle_Speed_kmh".into(),
+                    "Engine_Speed_rpm".into(),
+                    "Engine_Torque_Nm".into(),
+                ],
+                columns: vec![speeds.to_vec(), vec![1000.0; n], vec![500.0; n]],
+            },
+            vehicle: None,
+        }
+    }
+
+    #[test]
+    fn page_embeds_library_data_and_every_run() {
+        let html = render(&[run("a", &[0.0, 10.0, 20.0]), run("b", &[0.0, 5.0])]);
+        assert!(html.contains("uPlot") && html.contains("\"runs\":[\"a\",\"b\"]"));
+        assert!(html.contains("wot.t_0_50_s"));
+        assert!(!html.contains("{{"), "all placeholders filled");
+        // The shorter run is null beyond its end on the common grid.
+        assert!(
+            html.contains("[0.0,5.0,null]"),
+            "overlay on the longest run's grid"
+        );
+    }
+
+    #[test]
+    fn flatten_names_nested_keys() {
+        let f = flatten(&json!({"a": {"b": 1, "c": [1, 2]}, "d": [{"e": 3}]}), "");
+        let keys: Vec<&str> = f.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(keys, vec!["a.b", "a.c", "d.0.e"]);
+    }
+}

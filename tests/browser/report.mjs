@@ -1,0 +1,43 @@
+// Opens drivelab HTML reports in headless Chromium (Debian's /usr/bin/chromium) and checks what
+// a user would see: the page loads without console errors or page errors, every chart is
+// drawn, the summary lists the runs. Screenshots go to the output folder.
+// Usage: node report.mjs <out-dir> <report.html>...
+import { chromium } from "playwright-core";
+import path from "node:path";
+
+const [outDir, ...reports] = process.argv.slice(2);
+let passed = 0, failed = 0;
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+         "--disable-component-update", "--no-first-run", "--disable-sync"],
+});
+for (const file of reports) {
+  const page = await browser.newPage({ viewport: { width: 1250, height: 900 } });
+  const errors = [];
+  page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
+  page.on("pageerror", (e) => errors.push(String(e)));
+  await page.goto("file://" + path.resolve(file));
+  await page.waitForTimeout(500);
+  const uplots = await page.locator(".uplot canvas").count();
+  const plain = await page.locator("canvas.plain").count();
+  const rows = await page.locator("#summary tr").count();
+  // The map and audit canvases must have been painted (not blank).
+  const painted = await page.evaluate(() => [...document.querySelectorAll("canvas.plain")].map((c) => {
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let n = 0; for (let i = 3; i < d.length; i += 4) if (d[i] !== 0) n++; return n;
+  }));
+  const name = path.basename(path.dirname(path.resolve(file))) + "-" + path.basename(file, ".html");
+  await page.screenshot({ path: path.join(outDir, name + ".png"), fullPage: true });
+  const problems = [];
+  if (errors.length) problems.push("console errors: " + errors.join(" | "));
+  if (uplots < 6) problems.push(`only ${uplots} time charts drawn`);
+  if (plain !== 2 || painted.some((n) => n < 2000)) problems.push(`map/audit canvases not painted: ${painted}`);
+  if (rows < 20) problems.push(`summary has ${rows} rows`);
+  if (problems.length) { failed++; console.log(`FAIL ${file}: ${problems.join("; ")}`); }
+  else { passed++; console.log(`ok   ${file}: ${uplots} charts, ${rows} summary rows, canvases ${painted}`); }
+  await page.close();
+}
+await browser.close();
+console.log(`${passed} passed, ${failed} failed`);
+process.exit(failed ? 1 : 0);
