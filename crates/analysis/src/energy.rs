@@ -1,5 +1,7 @@
 //! The energy audit: every kWh from the flywheel to the road, with a residual.
 //!
+//! `E_fuel = E_engine,losses + E_engine,pos` (fuel mass × lower heating value; the engine's
+//! losses are what the fuel gave that did not reach the flywheel), and
 //! `E_engine,pos − E_engine,neg = E_aux + E_clutch + E_gearbox + E_axle + E_brakes + E_aero
 //!  + E_rolling + E_grade + ΔE_kin + residual`
 //!
@@ -21,6 +23,10 @@ use crate::delta;
 /// Energies over a run, kWh.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
 pub struct EnergyAudit {
+    /// Chemical energy of the fuel burnt (mass × lower heating value).
+    pub fuel: f64,
+    /// Engine thermal and friction losses while firing: fuel energy − positive work.
+    pub engine_losses: f64,
     pub engine_positive: f64,
     pub engine_negative: f64,
     pub auxiliaries: f64,

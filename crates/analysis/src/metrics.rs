@@ -23,6 +23,8 @@ pub struct RunContext {
     pub cycle_distance_km: f64,
     pub fuel_density_kg_per_l: f64,
     pub co2_kg_per_kg: f64,
+    /// Fuel lower heating value, MJ/kg.
+    pub lower_heating_value_mj_per_kg: f64,
 }
 
 /// The summary of a run (`summary.json`; key names are stable).
@@ -49,6 +51,8 @@ pub struct Summary {
     pub realtime_factor: f64,
     pub energy_kwh: EnergyAudit,
     pub energy_residual_pct: f64,
+    /// Share of the time the engine spent in each speed × torque cell, %.
+    pub operating_points: OperatingPoints,
 }
 
 /// Counts gear changes in a recorded gear signal.
@@ -106,7 +110,9 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
         (Some(t), Some(a)) => following_error(t, a),
         _ => (0.0, 0.0),
     };
-    let energy = energy_audit(trace);
+    let mut energy = energy_audit(trace);
+    energy.fuel = fuel_kg * ctx.lower_heating_value_mj_per_kg / 3.6;
+    energy.engine_losses = energy.fuel - energy.engine_positive;
     Summary {
         vehicle: ctx.vehicle.clone(),
         cycle: ctx.cycle.clone(),
@@ -145,6 +151,58 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
             0.0
         },
         energy_kwh: energy,
+        operating_points: operating_points(trace),
+    }
+}
+
+/// The engine operating-point distribution: share of the recorded time in each cell of a
+/// speed × torque grid (rows: speed bins, columns: torque bins), %.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct OperatingPoints {
+    /// Bin edges, rpm.
+    pub speed_rpm_edges: Vec<f64>,
+    /// Bin edges, N·m (negative torque is motoring).
+    pub torque_nm_edges: Vec<f64>,
+    /// Time share per cell, %.
+    pub time_share_pct: Vec<Vec<f64>>,
+}
+
+/// Histogram of recorded engine speed × torque (10 × 8 cells over the range met).
+pub fn operating_points(trace: &Trace) -> OperatingPoints {
+    let (Some(n), Some(t)) = (
+        trace.column("Engine_Speed_rpm"),
+        trace.column("Engine_Torque_Nm"),
+    ) else {
+        return OperatingPoints::default();
+    };
+    if n.is_empty() {
+        return OperatingPoints::default();
+    }
+    let range = |xs: &[f64]| {
+        xs.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            })
+    };
+    let ((n0, n1), (t0, t1)) = (range(n), range(t));
+    let edges = |lo: f64, hi: f64, k: usize| -> Vec<f64> {
+        let hi = if hi > lo { hi } else { lo + 1.0 };
+        (0..=k)
+            .map(|i| lo + (hi - lo) * i as f64 / k as f64)
+            .collect()
+    };
+    let (ne, te) = (edges(n0, n1, 10), edges(t0, t1, 8));
+    let mut cells = vec![vec![0.0; 8]; 10];
+    let bin = |x: f64, e: &[f64]| {
+        (((x - e[0]) / (e[e.len() - 1] - e[0]) * (e.len() - 1) as f64) as usize).min(e.len() - 2)
+    };
+    for (&a, &b) in n.iter().zip(t) {
+        cells[bin(a, &ne)][bin(b, &te)] += 100.0 / n.len() as f64;
+    }
+    OperatingPoints {
+        speed_rpm_edges: ne,
+        torque_nm_edges: te,
+        time_share_pct: cells,
     }
 }
 
@@ -159,6 +217,23 @@ mod tests {
             3
         );
         assert_eq!(count_gearshifts(&[0.0, 0.0, 1.0]), 0);
+    }
+
+    #[test]
+    fn operating_point_shares_sum_to_100() {
+        let tr = Trace {
+            time: vec![0.0, 1.0, 2.0, 3.0],
+            names: vec!["Engine_Speed_rpm".into(), "Engine_Torque_Nm".into()],
+            columns: vec![
+                vec![600.0, 1000.0, 1500.0, 2000.0],
+                vec![-50.0, 100.0, 800.0, 1000.0],
+            ],
+        };
+        let op = operating_points(&tr);
+        let total: f64 = op.time_share_pct.iter().flatten().sum();
+        assert!((total - 100.0).abs() < 1e-9);
+        assert_eq!(op.time_share_pct[0][0], 25.0);
+        assert_eq!(op.time_share_pct[9][7], 25.0);
     }
 
     #[test]

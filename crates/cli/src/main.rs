@@ -299,6 +299,7 @@ fn run_scenario(
                 run: result.clone(),
                 cycle: cycle.clone(),
                 section,
+                also: Vec::new(),
             };
             return Ok(ScenarioRun {
                 result,
@@ -422,6 +423,7 @@ fn run(a: &RunArgs) -> Res {
         cycle_distance_km: cycle.distance() / 1000.0,
         fuel_density_kg_per_l: params.fuel.density_kg_per_l,
         co2_kg_per_kg: params.fuel.co2_kg_per_kg,
+        lower_heating_value_mj_per_kg: params.fuel.lower_heating_value_mj_per_kg,
     };
     let summary = summarize(&result.trace, &ctx);
     let label = if a.scenario == "drive-cycle" {
@@ -436,6 +438,9 @@ fn run(a: &RunArgs) -> Res {
     json["scenario"] = serde_json::Value::String(a.scenario.clone());
     if let Some(o) = &outcome {
         json[o.name] = o.section.clone();
+        for (name, section) in &o.also {
+            json[*name] = section.clone();
+        }
     }
     results::write_trace_csv(&out.join("timeseries.csv"), &result.trace)?;
     results::write_json(&out.join("summary.json"), &json)?;
@@ -444,16 +449,23 @@ fn run(a: &RunArgs) -> Res {
     if !a.quiet {
         print_summary(&summary);
         if let Some(o) = &outcome {
-            println!("{}:", o.name);
-            for (k, v) in flatten(&o.section, "") {
-                println!("  {k:<34} {v}");
+            for (name, section) in
+                std::iter::once((o.name, &o.section)).chain(o.also.iter().map(|(n, v)| (*n, v)))
+            {
+                println!("{name}:");
+                for (k, v) in flatten(section, "") {
+                    println!("  {k:<34} {v}");
+                }
             }
         }
+        let hz = match result.trace.time.as_slice() {
+            [t0, t1, ..] if t1 > t0 => (1.0 / (t1 - t0) * 10.0).round() / 10.0,
+            _ => a.record_hz,
+        };
         println!(
-            "results: {}/summary.json, timeseries.csv ({} signals at {} Hz)",
+            "results: {}/summary.json, timeseries.csv, vehicle.toml ({} signals at {hz} Hz)",
             out.display(),
-            result.trace.names.len(),
-            a.record_hz
+            result.trace.names.len()
         );
     }
     Ok(())
@@ -615,6 +627,19 @@ fn print_summary(s: &Summary) {
             format!(
                 "{} ({:.0} per 100 km)",
                 s.gearshifts, s.gearshifts_per_100km
+            ),
+        ),
+        (
+            "fuel energy",
+            format!(
+                "{:.3} kWh (engine losses {:.3} kWh, mean efficiency {:.1} %)",
+                e.fuel,
+                e.engine_losses,
+                if e.fuel > 0.0 {
+                    100.0 * e.engine_positive / e.fuel
+                } else {
+                    0.0
+                }
             ),
         ),
         (

@@ -281,6 +281,19 @@ fn scenarios_write_their_sections() {
     );
     assert!(c["coastdown"]["f2_n_per_mps2"].as_f64().unwrap() > 3.0);
     assert_eq!(c["scenario"], "coastdown");
+    let g = summary_of(&dir.path().join("grade"), &["--scenario", "gradeability"]);
+    assert_eq!(
+        g["gradeability"]["max_grade_pct_by_gear"]
+            .as_array()
+            .unwrap()
+            .len(),
+        6
+    );
+    assert!(
+        g["startability"]["max_start_grade_pct"].as_f64().unwrap() > 5.0,
+        "{}",
+        g["startability"]
+    );
     let w = summary_of(&dir.path().join("wot"), &["--scenario", "wot"]);
     assert!(w["wot"]["t_0_50_s"].as_f64().unwrap() > 5.0);
     let k = summary_of(

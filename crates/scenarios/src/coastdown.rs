@@ -143,6 +143,7 @@ pub fn run(params: &VehicleParams, s: &Coastdown, base: &RunConfig) -> Result<Ou
         run,
         cycle,
         section,
+        also: Vec::new(),
     })
 }
 

@@ -132,5 +132,6 @@ pub fn run(params: &VehicleParams, s: &Cruise, base: &RunConfig) -> Result<Outco
         run,
         cycle,
         section,
+        also: Vec::new(),
     })
 }

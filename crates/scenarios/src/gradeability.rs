@@ -191,13 +191,13 @@ pub fn run(
     let section = json!({
         "max_grade_pct_by_gear": limits.iter().map(|l| r6(l.max_grade_pct)).collect::<Vec<_>>(),
         "by_gear": per_gear,
-        "startability": {
-            "max_start_grade_pct": r6(lo),
-            "start_gear": start_gear,
-            "clutch_lock_s": lock.map(r6),
-            "max_slip_s": s.max_slip_s,
-            "min_accel_mps2": s.min_accel_mps2,
-        },
+    });
+    let startability = json!({
+        "max_start_grade_pct": r6(lo),
+        "start_gear": start_gear,
+        "clutch_lock_s": lock.map(r6),
+        "max_slip_s": s.max_slip_s,
+        "min_accel_mps2": s.min_accel_mps2,
     });
     let cycle = constant_cycle("start-on-grade", 30.0 / 3.6, lo, s.max_slip_s + 5.0)?;
     Ok(Outcome {
@@ -205,5 +205,6 @@ pub fn run(
         run,
         cycle,
         section,
+        also: vec![("startability", startability)],
     })
 }

@@ -38,6 +38,8 @@ pub struct Outcome {
     pub cycle: DriveCycle,
     /// The scenario's figures.
     pub section: serde_json::Value,
+    /// Further sections the scenario reports (gradeability also reports `startability`).
+    pub also: Vec<(&'static str, serde_json::Value)>,
 }
 
 /// Names of the scenarios (`drivelab run --scenario NAME`).

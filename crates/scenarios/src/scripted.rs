@@ -108,5 +108,6 @@ pub fn run(params: &VehicleParams, s: &Scripted, base: &RunConfig) -> Result<Out
         run,
         cycle,
         section,
+        also: Vec::new(),
     })
 }

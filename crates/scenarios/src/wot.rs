@@ -122,5 +122,6 @@ pub fn run(params: &VehicleParams, s: &Wot, base: &RunConfig) -> Result<Outcome,
         run,
         cycle,
         section,
+        also: Vec::new(),
     })
 }

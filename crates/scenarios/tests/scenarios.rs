@@ -81,9 +81,8 @@ fn gradeability_and_startability_are_consistent() {
         "first gear {}",
         by_gear[0]
     );
-    let start = o.section["startability"]["max_start_grade_pct"]
-        .as_f64()
-        .unwrap();
+    assert_eq!(o.also[0].0, "startability");
+    let start = o.also[0].1["max_start_grade_pct"].as_f64().unwrap();
     assert!(start > 5.0 && start < by_gear[0], "start grade {start}");
     audit_closes(&o);
 }

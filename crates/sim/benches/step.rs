@@ -67,5 +67,54 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(step, benches);
+/// A distance-based mission: the city bus on VECTO's suburban city-bus profile (23.5 km,
+/// 47 stops), with VECTO's truck acceleration limits.
+fn mission_bench(c: &mut Criterion) {
+    use drivelab_sim::mission::{AccelLimits, Mission};
+    let p = bus();
+    let text = include_str!("../../../data/missions/citybus_suburban.csv");
+    let mut cols: [Vec<f64>; 4] = Default::default();
+    for line in text.lines().skip(1) {
+        for (c, x) in cols.iter_mut().zip(line.split(',')) {
+            c.push(x.parse().unwrap());
+        }
+    }
+    let [d, v, g, s] = cols;
+    let mission = Mission::new(
+        "citybus_suburban",
+        d,
+        v.iter().map(|x| x / 3.6).collect(),
+        g,
+        s,
+    )
+    .unwrap();
+    let limits = AccelLimits::from_rows(
+        "Truck.vacc",
+        &[
+            (0.0, 1.0, -1.0),
+            (25.0, 1.0, -1.0),
+            (50.0, 0.642857143, -1.0),
+            (60.0, 0.5, -0.5),
+            (120.0, 0.5, -0.5),
+        ],
+    )
+    .unwrap();
+    let mut g = c.benchmark_group("city_bus_mission");
+    g.sample_size(10);
+    g.bench_function("citybus_suburban_1ms_20_signals_10hz", |b| {
+        b.iter_batched(
+            || Simulation::with_mission(&p, mission.clone(), limits.clone(), &cfg()).unwrap(),
+            |mut s| {
+                while !s.finished() {
+                    s.advance(100_000);
+                }
+                s.into_result()
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+}
+
+criterion_group!(step, benches, mission_bench);
 criterion_main!(step);

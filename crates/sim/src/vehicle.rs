@@ -54,6 +54,13 @@ pub struct FuelParams {
     pub density_kg_per_l: f64,
     /// CO2 emitted per kg of fuel burnt, kg/kg.
     pub co2_kg_per_kg: f64,
+    /// Lower heating value, MJ/kg (the fuel's chemical energy in the energy audit).
+    #[serde(default = "diesel_lhv")]
+    pub lower_heating_value_mj_per_kg: f64,
+}
+
+fn diesel_lhv() -> f64 {
+    42.7
 }
 
 /// A whole vehicle as written in a vehicle file (TOML).
@@ -178,6 +185,12 @@ impl Vehicle {
         let aux = p.auxiliaries.build()?;
         check_min("fuel.density_kg_per_l", p.fuel.density_kg_per_l, 0.0, false)?;
         check_min("fuel.co2_kg_per_kg", p.fuel.co2_kg_per_kg, 0.0, true)?;
+        check_min(
+            "fuel.lower_heating_value_mj_per_kg",
+            p.fuel.lower_heating_value_mj_per_kg,
+            0.0,
+            false,
+        )?;
         let controllers: Vec<Box<dyn Controller>> = vec![
             Box::new(p.driver.build()?),
             Box::new(p.tcu.build(&p.gearbox.ratios, p.ecu.idle_speed_rpm)?),
