@@ -8,7 +8,9 @@ use std::time::{Duration, Instant};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use drivelab_analysis::{summarize, RunContext, Summary};
 use drivelab_core::signal::Override;
-use drivelab_io::{cycle_csv, embedded, mission_csv, results, time_table, vehicle_file};
+use drivelab_io::{
+    cycle_csv, embedded, mission_csv, results, scenario_file, time_table, vehicle_file,
+};
 use drivelab_scenarios::{coastdown, cruise, gradeability, scripted, wot, Outcome, SCENARIOS};
 use drivelab_sim::simulation::Record;
 use drivelab_sim::{RunConfig, RunResult, Simulation, Vehicle, VehicleParams};
@@ -98,6 +100,10 @@ struct RunArgs {
     /// Scenario: drive-cycle, wot, gradeability, cruise, coastdown, scripted.
     #[arg(long, default_value = "drive-cycle")]
     scenario: String,
+    /// A scenario file (TOML: `scenario = "cruise"`, `speed_kmh = 50`, …); its settings
+    /// replace the corresponding flags.
+    #[arg(long, value_name = "FILE.toml")]
+    scenario_file: Option<PathBuf>,
     /// Embedded cycle name or CSV file (time_s,speed_kmh[,grade_pct]) for drive-cycle.
     #[arg(long, default_value = "manhattan_bus")]
     cycle: String,
@@ -157,6 +163,7 @@ impl Default for RunArgs {
         Self {
             vehicle: "city-bus".into(),
             scenario: "drive-cycle".into(),
+            scenario_file: None,
             cycle: "manhattan_bus".into(),
             mission: None,
             speed_kmh: 50.0,
@@ -384,7 +391,37 @@ fn run_scenario(
     })
 }
 
+/// Applies a scenario file's settings over the flags.
+fn with_scenario_file(a: &RunArgs) -> Result<RunArgs, Box<dyn std::error::Error>> {
+    let mut a = a.clone();
+    let Some(path) = a.scenario_file.clone() else {
+        return Ok(a);
+    };
+    let f = scenario_file::load_scenario_file(&path)?;
+    a.scenario = f.scenario;
+    macro_rules! take {
+        ($($field:ident),*) => { $( if let Some(v) = f.$field { a.$field = v; } )* };
+    }
+    take!(
+        speed_kmh,
+        grade_pct,
+        to_kmh,
+        gear,
+        max_slip_s,
+        min_accel_mps2,
+        step_ms,
+        vehicle,
+        cycle
+    );
+    a.mission = f.mission.or(a.mission);
+    a.from_kmh = f.from_kmh.or(a.from_kmh);
+    a.duration_s = f.duration_s.or(a.duration_s);
+    a.inputs = f.inputs.or(a.inputs);
+    Ok(a)
+}
+
 fn run(a: &RunArgs) -> Res {
+    let a = &with_scenario_file(a)?;
     let params = vehicle_file::load_vehicle(&a.vehicle)?;
     let record = match a.record.as_deref() {
         None => Record::Default,

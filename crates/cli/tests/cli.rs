@@ -422,3 +422,51 @@ fn report_embeds_runs_and_saves_the_vehicle() {
     let e = stderr_of(&["report", dir.path().join("missing").to_str().unwrap()]);
     assert!(e.contains("summary.json"), "{e}");
 }
+
+/// Every example scenario file in the repository runs as its comment says.
+#[test]
+fn example_scenario_files_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenarios");
+    let mut ran = 0;
+    for entry in std::fs::read_dir(&examples).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let out = dir.path().join(p.file_stem().unwrap());
+        let o = drivelab()
+            .args([
+                "run",
+                "--quiet",
+                "--scenario-file",
+                p.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{}: {}",
+            p.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert!(
+            s["energy_kwh"]["residual"].as_f64().unwrap().abs()
+                < 1e-3 * s["energy_kwh"]["engine_positive"].as_f64().unwrap()
+        );
+        ran += 1;
+    }
+    assert!(ran >= 3, "ran {ran} example files");
+    let bad = write(
+        dir.path(),
+        "bad.toml",
+        "scenario = \"cruise\"\nspeed_kph = 50\n",
+    );
+    let e = stderr_of(&["run", "--scenario-file", &bad]);
+    assert!(e.contains("bad.toml") && e.contains("speed_kph"), "{e}");
+}

@@ -13,6 +13,7 @@ pub mod embedded;
 pub mod error;
 pub mod mission_csv;
 pub mod results;
+pub mod scenario_file;
 pub mod time_table;
 pub mod vehicle_file;
 
