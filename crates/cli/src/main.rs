@@ -510,33 +510,17 @@ fn run(a: &RunArgs) -> Res {
 
 /// Flattens a JSON value into (dotted key, printed value) pairs.
 fn flatten(v: &serde_json::Value, prefix: &str) -> Vec<(String, String)> {
-    let key = |k: &str| {
-        if prefix.is_empty() {
-            k.to_string()
-        } else {
-            format!("{prefix}.{k}")
-        }
-    };
-    match v {
-        serde_json::Value::Object(m) => m.iter().flat_map(|(k, x)| flatten(x, &key(k))).collect(),
-        serde_json::Value::Array(xs) if xs.iter().all(|x| x.is_number()) => {
-            vec![(
-                prefix.to_string(),
-                xs.iter()
-                    .map(|x| x.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            )]
-        }
-        serde_json::Value::Array(xs) => xs
-            .iter()
-            .enumerate()
-            .flat_map(|(i, x)| flatten(x, &key(&i.to_string())))
-            .collect(),
-        serde_json::Value::Null => vec![(prefix.to_string(), "—".into())],
-        serde_json::Value::String(s) => vec![(prefix.to_string(), s.clone())],
-        other => vec![(prefix.to_string(), other.to_string())],
-    }
+    drivelab_report::flatten(v, prefix)
+        .into_iter()
+        .map(|(k, v)| {
+            let text = match v {
+                serde_json::Value::Null => "—".to_string(),
+                serde_json::Value::String(s) => s,
+                other => other.to_string(),
+            };
+            (k, text)
+        })
+        .collect()
 }
 
 fn report(runs: &[PathBuf], out: Option<PathBuf>) -> Res {

@@ -7,6 +7,33 @@
 
 use drivelab_core::CoreError;
 
+/// Checks a schedule's axis (finite, strictly increasing) and speeds (finite, ≥ 0); shared by
+/// time-based cycles and distance-based missions.
+pub(crate) fn validate_schedule(
+    name: &str,
+    axis_name: &str,
+    axis: &[f64],
+    speed_mps: &[f64],
+) -> Result<(), CoreError> {
+    for i in 0..axis.len() {
+        if !axis[i].is_finite() || (i > 0 && axis[i] <= axis[i - 1]) {
+            return Err(CoreError::param(
+                format!("{name}: {axis_name}[{i}]"),
+                axis[i],
+                "finite and strictly increasing",
+            ));
+        }
+        if !(speed_mps.get(i).is_some_and(|v| v.is_finite() && *v >= 0.0)) {
+            return Err(CoreError::param(
+                format!("{name}: speed[{i}]"),
+                speed_mps.get(i).copied().unwrap_or(f64::NAN),
+                "a finite speed ≥ 0",
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// A validated time-based cycle in SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DriveCycle {
@@ -50,21 +77,8 @@ impl DriveCycle {
                 "one value per time in each column",
             );
         }
+        validate_schedule(&format!("cycle {name}"), "time", &time, &speed_mps)?;
         for i in 0..time.len() {
-            if !time[i].is_finite() || (i > 0 && time[i] <= time[i - 1]) {
-                return err(
-                    format!("time[{i}]"),
-                    time[i].to_string(),
-                    "finite and strictly increasing",
-                );
-            }
-            if !(speed_mps[i].is_finite() && speed_mps[i] >= 0.0) {
-                return err(
-                    format!("speed[{i}]"),
-                    speed_mps[i].to_string(),
-                    "a finite speed ≥ 0",
-                );
-            }
             if !grade_pct.is_empty() && !grade_pct[i].is_finite() {
                 return err(
                     format!("grade[{i}]"),

@@ -99,21 +99,13 @@ impl Mission {
                 "one value per row in each column",
             );
         }
+        crate::cycle::validate_schedule(
+            &format!("mission {name}"),
+            "distance",
+            &distance_m,
+            &speed_mps,
+        )?;
         for i in 0..n {
-            if !distance_m[i].is_finite() || (i > 0 && distance_m[i] <= distance_m[i - 1]) {
-                return err(
-                    format!("distance[{i}]"),
-                    distance_m[i].to_string(),
-                    "finite and strictly increasing",
-                );
-            }
-            if !(speed_mps[i].is_finite() && speed_mps[i] >= 0.0) {
-                return err(
-                    format!("speed[{i}]"),
-                    speed_mps[i].to_string(),
-                    "a finite speed ≥ 0",
-                );
-            }
             if !grade_pct[i].is_finite() || grade_pct[i].abs() > 50.0 {
                 return err(
                     format!("grade[{i}]"),
