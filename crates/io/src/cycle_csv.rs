@@ -14,14 +14,7 @@ use crate::error::IoError;
 /// Parses cycle CSV text; `source_name` names it in errors, `name` is the cycle's name.
 pub fn parse_cycle(text: &str, name: &str, source_name: &str) -> Result<DriveCycle, IoError> {
     let err = |m: String| IoError::content(source_name, m);
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .flexible(false)
-        .from_reader(text.as_bytes());
-    let headers = rdr
-        .headers()
-        .map_err(|e| err(format!("line 1: cannot read the header: {e}")))?
-        .clone();
+    let (mut rdr, headers) = crate::error::csv_with_headers(text, source_name)?;
     let col = |n: &str| headers.iter().position(|h| h == n);
     let (Some(ti), Some(vi)) = (col("time_s"), col("speed_kmh")) else {
         return Err(err(format!(

@@ -32,3 +32,18 @@ impl IoError {
         }
     }
 }
+
+/// A trimming CSV reader over `text` and its header row (errors name `source_name`, line 1).
+pub(crate) fn csv_with_headers<'a>(
+    text: &'a str,
+    source_name: &str,
+) -> Result<(csv::Reader<&'a [u8]>, csv::StringRecord), IoError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let headers = rdr
+        .headers()
+        .map_err(|e| IoError::content(source_name, format!("line 1: {e}")))?
+        .clone();
+    Ok((rdr, headers))
+}

@@ -15,13 +15,7 @@ use crate::error::IoError;
 /// Parses mission CSV text.
 pub fn parse_mission(text: &str, name: &str, source_name: &str) -> Result<Mission, IoError> {
     let err = |m: String| IoError::content(source_name, m);
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let headers = rdr
-        .headers()
-        .map_err(|e| err(format!("line 1: {e}")))?
-        .clone();
+    let (mut rdr, headers) = crate::error::csv_with_headers(text, source_name)?;
     let want = ["distance_m", "speed_kmh", "grade_pct", "stop_s"];
     let idx: Vec<Option<usize>> = want
         .iter()

@@ -12,13 +12,7 @@ use crate::error::IoError;
 /// Parses time-table CSV text; `source_name` names it in errors.
 pub fn parse_time_tables(text: &str, source_name: &str) -> Result<Vec<(String, Table1D)>, IoError> {
     let err = |m: String| IoError::content(source_name, m);
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let headers = rdr
-        .headers()
-        .map_err(|e| err(format!("line 1: {e}")))?
-        .clone();
+    let (mut rdr, headers) = crate::error::csv_with_headers(text, source_name)?;
     if headers.get(0) != Some("time_s") || headers.len() < 2 {
         return Err(err(format!(
             "line 1: header is `{}`; expected time_s followed by one or more input columns",
