@@ -287,6 +287,7 @@ impl Driveline {
     }
 
     /// As [`Driveline::step`], writing the result into `res` (no copy of the result).
+    #[inline]
     pub fn step_into(&mut self, input: &StepInput, h: f64, res: &mut StepResult) {
         let mut cmode = [CMode::Torque(0.0); MAX_BODIES];
         let mut newly_locked = [false; MAX_BODIES];

@@ -348,6 +348,7 @@ impl Engine {
     }
 
     /// Advances the engine over a step of `h` at speed `w` (start of step).
+    #[inline]
     pub fn step(&mut self, cmd: &EngineCmd, w: RadPerSec, h: Seconds) -> EngineOut {
         let (w, h) = (w.0, h.0);
         let [tmax, fr, inst_max] = self.curves.eval(w);
