@@ -526,15 +526,7 @@ fn flatten(v: &serde_json::Value, prefix: &str) -> Vec<(String, String)> {
 fn report(runs: &[PathBuf], out: Option<PathBuf>) -> Res {
     let mut data = Vec::new();
     for r in runs {
-        let sp = r.join("summary.json");
-        let text = std::fs::read_to_string(&sp).map_err(|e| {
-            format!(
-                "{}: {e} (expected a run folder written by drivelab run)",
-                sp.display()
-            )
-        })?;
-        let summary: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", sp.display()))?;
+        let summary = results::read_summary(r)?;
         let trace = results::read_trace_csv(&r.join("timeseries.csv"))?;
         let vp = r.join("vehicle.toml");
         let vehicle = if vp.exists() {
@@ -564,16 +556,7 @@ fn report(runs: &[PathBuf], out: Option<PathBuf>) -> Res {
 fn compare(runs: &[PathBuf]) -> Res {
     let mut sums = Vec::new();
     for r in runs {
-        let p = r.join("summary.json");
-        let text = std::fs::read_to_string(&p).map_err(|e| {
-            format!(
-                "{}: {e} (expected a run folder with summary.json)",
-                p.display()
-            )
-        })?;
-        let v: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
-        sums.push(flatten(&v, ""));
+        sums.push(flatten(&results::read_summary(r)?, ""));
     }
     let mut keys: Vec<String> = Vec::new();
     for s in &sums {

@@ -120,6 +120,21 @@ pub fn read_trace_csv(path: &Path) -> Result<Trace, IoError> {
     Ok(tr)
 }
 
+/// Reads the `summary.json` of a run folder.
+pub fn read_summary(run_dir: &Path) -> Result<serde_json::Value, IoError> {
+    let p = run_dir.join("summary.json");
+    let text = std::fs::read_to_string(&p).map_err(|source| IoError::Fs {
+        path: p.clone(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| {
+        IoError::content(
+            p.display().to_string(),
+            format!("{e} (expected the summary.json drivelab run writes)"),
+        )
+    })
+}
+
 /// Ten significant digits: enough for every signal, and files stay diff-friendly.
 fn round_sig(x: f64) -> f64 {
     if x == 0.0 || !x.is_finite() {
