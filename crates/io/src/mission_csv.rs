@@ -159,6 +159,16 @@ mod tests {
     #[test]
     fn vacc_and_errors() {
         let l = truck_accel_limits().unwrap();
+        let rows = drivelab_sim::mission::AccelLimits::from_rows(
+            "rows",
+            &drivelab_sim::mission::VECTO_TRUCK_VACC_ROWS,
+        )
+        .unwrap();
+        assert_eq!(
+            (l.accel.ys(), l.decel.ys()),
+            (rows.accel.ys(), rows.decel.ys()),
+            "the embedded file and the constant agree"
+        );
         assert_eq!(l.accel.eval(0.0), 1.0);
         assert_eq!(l.decel.eval(100.0 / 3.6), 0.5);
         let e = parse_mission(

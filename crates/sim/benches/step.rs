@@ -70,7 +70,7 @@ fn benches(c: &mut Criterion) {
 /// A distance-based mission: the city bus on VECTO's suburban city-bus profile (23.5 km,
 /// 47 stops), with VECTO's truck acceleration limits.
 fn mission_bench(c: &mut Criterion) {
-    use drivelab_sim::mission::{AccelLimits, Mission};
+    use drivelab_sim::mission::{AccelLimits, Mission, VECTO_TRUCK_VACC_ROWS};
     let p = bus();
     let text = include_str!("../../../data/missions/citybus_suburban.csv");
     let mut cols: [Vec<f64>; 4] = Default::default();
@@ -88,17 +88,7 @@ fn mission_bench(c: &mut Criterion) {
         s,
     )
     .unwrap();
-    let limits = AccelLimits::from_rows(
-        "Truck.vacc",
-        &[
-            (0.0, 1.0, -1.0),
-            (25.0, 1.0, -1.0),
-            (50.0, 0.642857143, -1.0),
-            (60.0, 0.5, -0.5),
-            (120.0, 0.5, -0.5),
-        ],
-    )
-    .unwrap();
+    let limits = AccelLimits::from_rows("Truck.vacc", &VECTO_TRUCK_VACC_ROWS).unwrap();
     let mut g = c.benchmark_group("city_bus_mission");
     g.sample_size(10);
     g.bench_function("citybus_suburban_1ms_20_signals_10hz", |b| {

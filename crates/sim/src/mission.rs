@@ -43,6 +43,17 @@ pub struct AccelLimits {
     pub decel: Table1D,
 }
 
+/// The rows (speed km/h, acceleration m/s², deceleration m/s²) of VECTO's declaration
+/// `Truck.vacc`, for tests and benchmarks that run without the file reader; `drivelab-io` reads
+/// the embedded file itself, and its tests check that both agree.
+pub const VECTO_TRUCK_VACC_ROWS: [(f64, f64, f64); 5] = [
+    (0.0, 1.0, -1.0),
+    (25.0, 1.0, -1.0),
+    (50.0, 0.642857143, -1.0),
+    (60.0, 0.5, -0.5),
+    (120.0, 0.5, -0.5),
+];
+
 impl AccelLimits {
     /// Builds limits from rows of (speed km/h, acceleration m/s², deceleration m/s² ≤ 0).
     pub fn from_rows(what: &str, rows: &[(f64, f64, f64)]) -> Result<Self, CoreError> {
@@ -287,19 +298,8 @@ impl MissionState {
 mod tests {
     use super::*;
 
-    /// The rows of VECTO's `Truck.vacc`.
     fn limits() -> AccelLimits {
-        AccelLimits::from_rows(
-            "Truck.vacc",
-            &[
-                (0.0, 1.0, -1.0),
-                (25.0, 1.0, -1.0),
-                (50.0, 0.642857143, -1.0),
-                (60.0, 0.5, -0.5),
-                (120.0, 0.5, -0.5),
-            ],
-        )
-        .unwrap()
+        AccelLimits::from_rows("Truck.vacc", &VECTO_TRUCK_VACC_ROWS).unwrap()
     }
 
     fn m() -> Mission {
