@@ -2,12 +2,13 @@
 //!
 //! `E_fuel = E_engine,losses + E_engine,pos` (fuel mass × lower heating value; the engine's
 //! losses are what the fuel gave that did not reach the flywheel), and
-//! `E_engine,pos − E_engine,neg = E_aux + E_clutch + E_gearbox + E_axle + E_brakes + E_aero
-//!  + E_rolling + E_grade + ΔE_kin + residual`
+//! `E_engine,pos − E_engine,neg = E_aux + E_clutch + E_gearbox + E_axle + E_retarder + E_brakes
+//!  + E_aero + E_rolling + E_grade + ΔE_kin + residual`
 //!
 //! * `E_engine,pos` — positive work at the flywheel; `E_engine,neg` — work absorbed by the
 //!   engine when motored (friction, exhaust brake);
-//! * driveline losses — clutch slip, gear meshes plus synchroniser impacts, axle;
+//! * driveline losses — clutch slip, gear meshes plus synchroniser impacts, axle, retarder
+//!   (idle losses and braking);
 //! * road — service brakes, aerodynamic drag, rolling resistance, climbing (negative downhill);
 //! * `ΔE_kin` — change in kinetic energy of the vehicle and every rotating body.
 //!
@@ -33,7 +34,8 @@ pub struct EnergyAudit {
     pub clutch: f64,
     pub gearbox: f64,
     pub final_drive: f64,
-    /// Clutch + gearbox + final drive.
+    pub retarder: f64,
+    /// Clutch + gearbox + final drive + retarder.
     pub driveline_losses: f64,
     pub brakes: f64,
     pub aero: f64,
@@ -53,6 +55,7 @@ pub fn energy_audit(trace: &Trace) -> EnergyAudit {
         clutch: k("Clutch_Loss_J"),
         gearbox: k("Gearbox_Loss_J"),
         final_drive: k("FinalDrive_Loss_J"),
+        retarder: k("Retarder_Loss_J"),
         brakes: k("Brakes_Work_J"),
         aero: k("Chassis_AeroWork_J"),
         rolling: k("Chassis_RollingWork_J"),
@@ -60,7 +63,7 @@ pub fn energy_audit(trace: &Trace) -> EnergyAudit {
         kinetic_change: k("Driveline_KineticEnergy_J"),
         ..Default::default()
     };
-    a.driveline_losses = a.clutch + a.gearbox + a.final_drive;
+    a.driveline_losses = a.clutch + a.gearbox + a.final_drive + a.retarder;
     a.residual = a.engine_positive
         - a.engine_negative
         - a.auxiliaries

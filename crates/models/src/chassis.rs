@@ -10,8 +10,13 @@
 //!
 //! Rotating masses enter through the reflected inertias of the driveline bodies, not through a
 //! mass factor.
+//!
+//! The mass is `mass_kg + payload_kg` (the vehicle as it drives: curb mass with body or trailer,
+//! plus the load), so a run can change the payload alone. An optional factor over speed scales
+//! CdA (cross-wind correction as VECTO's `.vcdv` gives it: `CdA(v) = CdA·k(v)`).
 
-use drivelab_core::units::{MetersPerSecond, Newtons};
+use drivelab_core::table::{Extrapolation, Table1D};
+use drivelab_core::units::{MetersPerSecond, Newtons, KMH_TO_MPS};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -21,10 +26,16 @@ use crate::params::{check_min, check_range};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChassisParams {
-    /// Total vehicle mass, kg.
+    /// Vehicle mass without payload (curb mass, body or trailer), kg.
     pub mass_kg: f64,
+    /// Payload, kg (added to `mass_kg`).
+    #[serde(default)]
+    pub payload_kg: f64,
     /// Drag area Cd·A, m².
     pub cda_m2: f64,
+    /// Factor on CdA over vehicle speed (cross-wind correction); none: 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cda_speed_factor: Option<CdaSpeedFactor>,
     /// Air density, kg/m³.
     #[serde(default = "rho")]
     pub air_density_kg_per_m3: f64,
@@ -38,6 +49,14 @@ pub struct ChassisParams {
     pub gravity_mps2: f64,
 }
 
+/// CdA factor over vehicle speed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CdaSpeedFactor {
+    pub speed_kmh: Vec<f64>,
+    pub factor: Vec<f64>,
+}
+
 fn rho() -> f64 {
     1.2
 }
@@ -46,10 +65,13 @@ fn g() -> f64 {
 }
 
 /// The runtime chassis.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Chassis {
+    /// Mass as driven (with payload), kg.
     pub mass_kg: f64,
     pub cda_m2: f64,
+    /// CdA factor over speed in m/s.
+    pub cda_factor: Option<Table1D>,
     pub air_density: f64,
     pub rolling_coeff: f64,
     pub rolling_speed_coeff: f64,
@@ -60,7 +82,27 @@ impl ChassisParams {
     /// Validates into a runtime chassis.
     pub fn build(&self) -> Result<Chassis, CoreError> {
         check_min("chassis.mass_kg", self.mass_kg, 0.0, false)?;
+        check_min("chassis.payload_kg", self.payload_kg, 0.0, true)?;
         check_min("chassis.cda_m2", self.cda_m2, 0.0, true)?;
+        let cda_factor = match &self.cda_speed_factor {
+            Some(c) => {
+                for (i, k) in c.factor.iter().enumerate() {
+                    check_min(&format!("chassis.cda_speed_factor.factor[{i}]"), *k, 0.0, true)?;
+                }
+                Some(
+                    Table1D::named(
+                        "chassis.cda_speed_factor",
+                        "speed_kmh",
+                        c.speed_kmh.clone(),
+                        "factor",
+                        c.factor.clone(),
+                        Extrapolation::Clamp,
+                    )?
+                    .scale_axis(KMH_TO_MPS),
+                )
+            }
+            None => None,
+        };
         check_min(
             "chassis.air_density_kg_per_m3",
             self.air_density_kg_per_m3,
@@ -76,8 +118,9 @@ impl ChassisParams {
         )?;
         check_range("chassis.gravity_mps2", self.gravity_mps2, 0.0, 30.0, true)?;
         Ok(Chassis {
-            mass_kg: self.mass_kg,
+            mass_kg: self.mass_kg + self.payload_kg,
             cda_m2: self.cda_m2,
+            cda_factor,
             air_density: self.air_density_kg_per_m3,
             rolling_coeff: self.rolling_coeff,
             rolling_speed_coeff: self.rolling_speed_coeff_s_per_m,
@@ -96,7 +139,11 @@ impl Chassis {
     /// Aerodynamic drag force (opposes `v`).
     #[inline]
     pub fn aero_force(&self, v: MetersPerSecond) -> Newtons {
-        Newtons(0.5 * self.air_density * self.cda_m2 * v.0 * v.0.abs())
+        let k = match &self.cda_factor {
+            Some(t) => t.eval(v.0.abs()),
+            None => 1.0,
+        };
+        Newtons(0.5 * self.air_density * self.cda_m2 * k * v.0 * v.0.abs())
     }
     /// Grade force for road angle `alpha` (rad; positive uphill resists forward motion).
     #[inline]
@@ -129,8 +176,10 @@ mod tests {
     #[test]
     fn road_loads_match_hand_values() {
         let c = ChassisParams {
-            mass_kg: 14000.0,
+            mass_kg: 13000.0,
+            payload_kg: 1000.0,
             cda_m2: 5.6,
+            cda_speed_factor: None,
             air_density_kg_per_m3: 1.2,
             rolling_coeff: 0.005,
             rolling_speed_coeff_s_per_m: 0.0,
@@ -143,5 +192,26 @@ mod tests {
         let a = grade_angle(10.0);
         assert!((c.grade_force(a).0 - 14000.0 * 9.82 * 0.1 / (1.01f64).sqrt()).abs() < 1e-6);
         assert!((c.rolling_force(MetersPerSecond(3.0), 0.0).0 - 687.4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn cda_factor_scales_drag_with_speed() {
+        let c = ChassisParams {
+            mass_kg: 10000.0,
+            payload_kg: 0.0,
+            cda_m2: 5.0,
+            cda_speed_factor: Some(CdaSpeedFactor {
+                speed_kmh: vec![0.0, 36.0, 72.0],
+                factor: vec![1.2, 1.2, 1.0],
+            }),
+            air_density_kg_per_m3: 1.2,
+            rolling_coeff: 0.005,
+            rolling_speed_coeff_s_per_m: 0.0,
+            gravity_mps2: 9.81,
+        }
+        .build()
+        .unwrap();
+        // 54 km/h = 15 m/s, halfway between 36 and 72 km/h: factor 1.1.
+        assert!((c.aero_force(MetersPerSecond(15.0)).0 - 0.5 * 1.2 * 5.0 * 1.1 * 225.0).abs() < 1e-9);
     }
 }

@@ -4,10 +4,15 @@
 //! driveline it is lumped with the engaged gear into one rigid coupling of ratio `i_g·i_fd` and
 //! efficiency `η_g·η_fd`; the assembler splits the coupling's loss back between the two in
 //! proportion to `ln η` (exact: the product of efficiencies loses `1 − η_gη_fd`).
+//!
+//! Instead of an efficiency the axle may have a torque-loss map over its input (propeller
+//! shaft) speed and torque (VECTO's `Axle.vtlm`, see [`crate::loss_map`]); it is then ideal in
+//! the coupling and its loss is applied as a drag on the wheel body.
 
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
+use crate::loss_map::{LossMap, LossMapParams};
 use crate::params::{check_min, check_range};
 
 /// Final drive parameters as written in a vehicle file.
@@ -16,15 +21,24 @@ use crate::params::{check_min, check_range};
 pub struct FinalDriveParams {
     /// Ratio (propeller-shaft speed / wheel speed).
     pub ratio: f64,
-    /// Efficiency in (0, 1].
+    /// Efficiency in (0, 1] (1 when a loss map is given).
+    #[serde(default = "one")]
     pub efficiency: f64,
+    /// Torque-loss map over input speed and input torque (instead of the efficiency).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss_map: Option<LossMapParams>,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// The runtime final drive.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct FinalDrive {
     pub ratio: f64,
     pub efficiency: f64,
+    pub loss_map: Option<LossMap>,
 }
 
 impl FinalDriveParams {
@@ -32,9 +46,21 @@ impl FinalDriveParams {
     pub fn build(&self) -> Result<FinalDrive, CoreError> {
         check_min("final_drive.ratio", self.ratio, 0.0, false)?;
         check_range("final_drive.efficiency", self.efficiency, 0.0, 1.0, true)?;
+        if self.loss_map.is_some() && self.efficiency != 1.0 {
+            return Err(CoreError::param(
+                "final_drive.efficiency",
+                self.efficiency,
+                "1 or left out when final_drive.loss_map is given (the map holds the loss)",
+            ));
+        }
+        let loss_map = match &self.loss_map {
+            Some(m) => Some(m.build("final_drive.loss_map")?),
+            None => None,
+        };
         Ok(FinalDrive {
             ratio: self.ratio,
             efficiency: self.efficiency,
+            loss_map,
         })
     }
 }

@@ -12,11 +12,20 @@
 //! as a plastic impact (momentum kept, the energy loss charged to the gearbox). Gear `0` is
 //! neutral. What gear to choose, and when, is the shift controller's business
 //! (`drivelab-controls::tcu`), not this module's.
+//!
+//! # Losses: an efficiency or a loss map per gear
+//! Either `efficiencies` (one per gear, the seed's constant `η_g`) or torque-loss maps
+//! (`loss_maps`, named, and `gear_loss_maps` naming one per gear, as VECTO declares them in
+//! `.vtlm` files; see [`crate::loss_map`]). With loss maps the gear itself is ideal
+//! (`η_g = 1` in the rigid coupling) and the map's loss is applied as a drag by the assembler.
+
+use std::collections::BTreeMap;
 
 use drivelab_core::units::KgM2;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
+use crate::loss_map::{LossMap, LossMapParams};
 use crate::params::{check_min, check_range};
 
 /// Most forward gears.
@@ -28,12 +37,19 @@ pub const MAX_GEARS: usize = 16;
 pub struct GearboxParams {
     /// Ratio of each forward gear, 1st first (input speed / output speed).
     pub ratios: Vec<f64>,
-    /// Efficiency of each gear, in (0, 1].
+    /// Efficiency of each gear, in (0, 1] (leave out when loss maps are given).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub efficiencies: Vec<f64>,
     /// Inertia of each gear set referred to the input shaft, kg·m².
     pub inertias_kgm2: Vec<f64>,
     /// Time in neutral for a gear change, s.
     pub shift_time_s: f64,
+    /// Name of the loss map of each gear, 1st first (instead of `efficiencies`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gear_loss_maps: Vec<String>,
+    /// Torque-loss maps by name (input speed × input torque → loss).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub loss_maps: BTreeMap<String, LossMapParams>,
 }
 
 /// The runtime gearbox: data and the shift actuator state.
@@ -42,6 +58,8 @@ pub struct Gearbox {
     ratios: Vec<f64>,
     efficiencies: Vec<f64>,
     inertias: Vec<f64>,
+    /// Loss map of each gear (empty: constant efficiencies).
+    loss_maps: Vec<LossMap>,
     shift_time: f64,
     /// Engaged gear (0 = neutral).
     gear: usize,
@@ -61,10 +79,20 @@ impl GearboxParams {
                 format!("1 to {MAX_GEARS} gears"),
             ));
         }
-        for (name, len) in [
-            ("gearbox.efficiencies", self.efficiencies.len()),
-            ("gearbox.inertias_kgm2", self.inertias_kgm2.len()),
-        ] {
+        let with_maps = !self.gear_loss_maps.is_empty();
+        if with_maps && !self.efficiencies.is_empty() {
+            return Err(CoreError::param(
+                "gearbox.efficiencies",
+                format!("{} values", self.efficiencies.len()),
+                "no efficiencies when gear_loss_maps are given (the maps hold the losses)",
+            ));
+        }
+        let losses = if with_maps {
+            ("gearbox.gear_loss_maps", self.gear_loss_maps.len())
+        } else {
+            ("gearbox.efficiencies", self.efficiencies.len())
+        };
+        for (name, len) in [losses, ("gearbox.inertias_kgm2", self.inertias_kgm2.len())] {
             if len != n {
                 return Err(CoreError::param(
                     name,
@@ -73,15 +101,29 @@ impl GearboxParams {
                 ));
             }
         }
+        let mut loss_maps = Vec::new();
+        for (g, name) in self.gear_loss_maps.iter().enumerate() {
+            let Some(m) = self.loss_maps.get(name) else {
+                let known: Vec<&str> = self.loss_maps.keys().map(String::as_str).collect();
+                return Err(CoreError::param(
+                    format!("gearbox.gear_loss_maps[{g}]"),
+                    format!("\"{name}\""),
+                    format!("the name of a map in [gearbox.loss_maps]: {}", known.join(", ")),
+                ));
+            };
+            loss_maps.push(m.build(&format!("gearbox.loss_maps.{name}"))?);
+        }
         for g in 0..n {
             check_min(&format!("gearbox.ratios[{g}]"), self.ratios[g], 0.0, false)?;
-            check_range(
-                &format!("gearbox.efficiencies[{g}]"),
-                self.efficiencies[g],
-                0.0,
-                1.0,
-                true,
-            )?;
+            if !with_maps {
+                check_range(
+                    &format!("gearbox.efficiencies[{g}]"),
+                    self.efficiencies[g],
+                    0.0,
+                    1.0,
+                    true,
+                )?;
+            }
             check_min(
                 &format!("gearbox.inertias_kgm2[{g}]"),
                 self.inertias_kgm2[g],
@@ -92,8 +134,13 @@ impl GearboxParams {
         check_min("gearbox.shift_time_s", self.shift_time_s, 0.0, true)?;
         Ok(Gearbox {
             ratios: self.ratios.clone(),
-            efficiencies: self.efficiencies.clone(),
+            efficiencies: if with_maps {
+                vec![1.0; n]
+            } else {
+                self.efficiencies.clone()
+            },
             inertias: self.inertias_kgm2.clone(),
+            loss_maps,
             shift_time: self.shift_time_s,
             gear: 0,
             target: None,
@@ -122,10 +169,24 @@ impl Gearbox {
     pub fn ratio(&self, g: usize) -> f64 {
         self.ratios[g - 1]
     }
-    /// Efficiency of gear `g ≥ 1`.
+    /// Efficiency of gear `g ≥ 1` (1 when the gear has a loss map).
     #[inline]
     pub fn efficiency(&self, g: usize) -> f64 {
         self.efficiencies[g - 1]
+    }
+    /// Whether the gears' losses come from loss maps.
+    #[inline]
+    pub fn has_loss_maps(&self) -> bool {
+        !self.loss_maps.is_empty()
+    }
+    /// Torque loss of gear `g ≥ 1` at input speed `w_in` and input torque `t_in`, N·m at the
+    /// input (0 without loss maps: the efficiency holds the loss then).
+    #[inline]
+    pub fn loss(&self, g: usize, w_in: f64, t_in: f64) -> f64 {
+        match self.loss_maps.get(g - 1) {
+            Some(m) => m.loss(w_in, t_in),
+            None => 0.0,
+        }
     }
     /// Input-referred inertia of gear `g` (0 in neutral: the input shaft alone).
     #[inline]
@@ -185,6 +246,8 @@ mod tests {
             efficiencies: vec![0.97, 0.97, 0.98],
             inertias_kgm2: vec![0.05; 3],
             shift_time_s: 0.5,
+            gear_loss_maps: vec![],
+            loss_maps: BTreeMap::new(),
         }
         .build()
         .unwrap()
@@ -220,6 +283,8 @@ mod tests {
             efficiencies: vec![0.97],
             inertias_kgm2: vec![0.05; 2],
             shift_time_s: 0.5,
+            gear_loss_maps: vec![],
+            loss_maps: BTreeMap::new(),
         };
         assert!(p
             .build()
@@ -232,5 +297,31 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("gearbox.efficiencies[1]"));
+    }
+
+    #[test]
+    fn loss_maps_replace_efficiencies() {
+        let map = LossMapParams {
+            input_speed_rpm: vec![0.0, 2000.0],
+            input_torque_nm: vec![-1000.0, 1000.0],
+            loss_nm: vec![vec![10.0, 30.0], vec![10.0, 30.0]],
+        };
+        let mut p = GearboxParams {
+            ratios: vec![3.4, 1.0],
+            efficiencies: vec![],
+            inertias_kgm2: vec![0.05; 2],
+            shift_time_s: 0.5,
+            gear_loss_maps: vec!["indirect".into(), "direct".into()],
+            loss_maps: BTreeMap::from([("indirect".to_string(), map.clone())]),
+        };
+        let e = p.build().unwrap_err().to_string();
+        assert!(e.contains("gear_loss_maps[1]") && e.contains("indirect"), "{e}");
+        p.loss_maps.insert("direct".into(), map);
+        let g = p.build().unwrap();
+        assert!(g.has_loss_maps());
+        assert_eq!(g.efficiency(1), 1.0);
+        assert!((g.loss(2, 100.0, 0.0) - 20.0).abs() < 1e-12);
+        p.efficiencies = vec![0.97, 0.98];
+        assert!(p.build().unwrap_err().to_string().contains("no efficiencies"));
     }
 }

@@ -18,5 +18,7 @@ pub mod clutch;
 pub mod engine;
 pub mod final_drive;
 pub mod gearbox;
+pub mod loss_map;
 pub mod params;
+pub mod retarder;
 pub mod wheel;

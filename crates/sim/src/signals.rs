@@ -84,6 +84,8 @@ plant_signals! {
     gb_out_torque: "gearbox", "Gearbox_OutTorque_Nm", "torque out of the gearbox";
     gb_loss: "gearbox", "Gearbox_Loss_J", "gear mesh and synchroniser losses";
     fd_loss: "final_drive", "FinalDrive_Loss_J", "axle losses";
+    retarder_torque: "retarder", "Retarder_Torque_Nm", "retarder drag and braking torque at the wheels";
+    retarder_loss: "retarder", "Retarder_Loss_J", "energy taken by the retarder (idle losses and braking)";
     wheel_speed: "wheels", "Wheel_Speed_radps", "wheel speed";
     brake_torque: "brakes", "Brakes_Torque_Nm", "service brake friction torque acting";
     brake_work: "brakes", "Brakes_Work_J", "energy dissipated by the service brakes";
@@ -121,6 +123,7 @@ pub const ALWAYS_RECORDED: &[&str] = &[
     "Clutch_Loss_J",
     "Gearbox_Loss_J",
     "FinalDrive_Loss_J",
+    "Retarder_Loss_J",
     "Brakes_Work_J",
     "Chassis_AeroWork_J",
     "Chassis_RollingWork_J",

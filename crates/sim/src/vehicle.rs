@@ -8,8 +8,15 @@
 //!     │ coupling 1: gear g × final drive, rigid (ratio i_g·i_fd, efficiency η_g·η_fd),
 //!     │             open in neutral
 //!  body 2: wheels+vehicle  (J_wheels + m·r²)               ← −(F_aero + F_grade)·r
-//!                           ground friction (T_brake + F_roll·r)
+//!                           ground friction (T_brake + F_roll·r + drags)
 //! ```
+//! **Drags** are the losses that oppose rotation whatever the torque: loss maps of the gear and
+//! the axle (VECTO `.vtlm`, evaluated at the start-of-step input speed and the torque the stage
+//! carried on the previous step) and a secondary retarder's idle loss and braking, each referred
+//! to the wheel body through its ratio (`T_wheel = T_loss·i` for a loss at a shaft turning `i`
+//! times faster); a primary retarder drags body 1. Applied as ground friction they never drive
+//! the vehicle, and their work is split from the other ground friction by capacity share, so
+//! the audit still closes exactly.
 //! Rotating masses reach the vehicle through the solver's reflected inertias. A gear engages
 //! as a synchroniser impact (`Driveline::engage`), charged to the gearbox.
 //!
@@ -39,6 +46,7 @@ use drivelab_models::engine::{Engine, EngineCmd, EngineParams};
 use drivelab_models::final_drive::{FinalDrive, FinalDriveParams};
 use drivelab_models::gearbox::{Gearbox, GearboxParams};
 use drivelab_models::params::check_min;
+use drivelab_models::retarder::{Retarder, RetarderParams, RetarderPosition};
 use drivelab_models::wheel::{Wheel, WheelParams};
 use serde::{Deserialize, Serialize};
 
@@ -80,6 +88,9 @@ pub struct VehicleParams {
     pub engine: EngineParams,
     pub auxiliaries: AuxiliariesParams,
     pub brakes: BrakesParams,
+    /// Retarder, if the vehicle has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub retarder: Option<RetarderParams>,
     pub fuel: FuelParams,
     pub driver: DriverParams,
     pub ecu: EcuParams,
@@ -123,6 +134,7 @@ pub struct Meters {
     pub clutch: f64,
     pub gearbox: f64,
     pub final_drive: f64,
+    pub retarder: f64,
     pub brakes: f64,
     pub aero: f64,
     pub rolling: f64,
@@ -152,8 +164,11 @@ pub struct Vehicle {
     final_drive: FinalDrive,
     wheel: Wheel,
     brakes: Brakes,
+    retarder: Option<Retarder>,
     chassis: Chassis,
     aux: Auxiliaries,
+    /// Torque into the gearbox and into the axle on the last step (loss-map inputs), N·m.
+    last_stage_torque: (f64, f64),
     pub driveline: Driveline,
     pub meters: Meters,
     last_speed: f64,
@@ -181,6 +196,10 @@ impl Vehicle {
         let final_drive = p.final_drive.build()?;
         let wheel = p.wheels.build()?;
         let brakes = p.brakes.build()?;
+        let retarder = match &p.retarder {
+            Some(r) => Some(r.build()?),
+            None => None,
+        };
         let chassis = p.chassis.build()?;
         let aux = p.auxiliaries.build()?;
         check_min("fuel.density_kg_per_l", p.fuel.density_kg_per_l, 0.0, false)?;
@@ -258,8 +277,10 @@ impl Vehicle {
             final_drive,
             wheel,
             brakes,
+            retarder,
             chassis,
             aux,
+            last_stage_torque: (0.0, 0.0),
             driveline,
             meters: Meters::default(),
             last_speed: 0.0,
@@ -328,10 +349,7 @@ impl Vehicle {
         let (cap_kin, cap_static) = self.clutch.capacity(bus.get(self.cmd.clutch) * 0.01);
         let (cap_kin, cap_static) = (cap_kin.0, cap_static.0);
         let gear_cmd = bus.get(self.cmd.gear).round().max(0.0) as usize;
-        let brake_cap = self
-            .brakes
-            .capacity(NewtonMeters(bus.get(self.cmd.brake)))
-            .0;
+        let brake_demand = bus.get(self.cmd.brake);
 
         // Gear actuator; an engagement is a synchroniser impact.
         let mut sync_loss = 0.0;
@@ -361,10 +379,40 @@ impl Vehicle {
         let f_roll = self.chassis.rolling_force_cos(MetersPerSecond(v), cos_a).0;
         let roll_cap = f_roll * r;
 
+        // Drags at the wheel body: loss maps (previous step's stage torques) and retarder.
+        let i_fd = self.final_drive.ratio;
+        let w_in = self.driveline.speed(GB_IN);
+        let (t_in_last, t_axle_last) = self.last_stage_torque;
+        let gb_stage_loss = if g > 0 {
+            self.gearbox.loss(g, w_in, t_in_last)
+        } else {
+            0.0
+        };
+        let gb_drag = gb_stage_loss * self.gearbox_ratio_or_zero(g) * i_fd;
+        let axle_drag = match &self.final_drive.loss_map {
+            Some(m) => m.loss(w_w * i_fd, t_axle_last) * i_fd,
+            None => 0.0,
+        };
+        let (mut ret_drag, mut ret_primary) = (0.0, 0.0);
+        let mut brake_demand = brake_demand.max(0.0);
+        if let Some(rt) = &self.retarder {
+            match rt.position {
+                RetarderPosition::Secondary => {
+                    let w_prop = w_w * i_fd;
+                    let braking = brake_demand.min(rt.capacity_on_shaft(w_prop) * i_fd);
+                    brake_demand -= braking;
+                    ret_drag = rt.loss_on_shaft(w_prop) * i_fd + braking;
+                }
+                RetarderPosition::Primary => ret_primary = rt.loss_on_shaft(w_in),
+            }
+        }
+        let brake_cap = self.brakes.capacity(NewtonMeters(brake_demand)).0;
+
         let mut inp = StepInput::new();
         inp.torque[ENGINE] = t_eng - t_aux;
         inp.torque[WHEEL] = -(f_aero + f_grade) * r;
-        inp.ground_capacity[WHEEL] = brake_cap + roll_cap;
+        inp.ground_capacity[WHEEL] = brake_cap + roll_cap + gb_drag + axle_drag + ret_drag;
+        inp.ground_capacity[GB_IN] = ret_primary;
         inp.couplings[0] = Coupling::Friction {
             kinetic: cap_kin,
             static_: cap_static,
@@ -397,28 +445,41 @@ impl Vehicle {
         m.clutch += res.coupling_loss[0];
         let l_g = res.coupling_loss[1] * self.gear_loss_share;
         let l_fd = res.coupling_loss[1] - l_g;
-        m.gearbox += l_g + sync_loss;
-        m.final_drive += l_fd;
-        let ww_mid = 0.5 * (w_w + self.driveline.speed(WHEEL));
+        // The wheel body's ground friction, split by capacity share between what it is made of.
         let ground = -res.ground_work[WHEEL];
-        let cap = brake_cap + roll_cap;
-        // Share of the ground friction that is the brakes' (the rest is rolling resistance).
-        let brake_share = if cap > 0.0 { brake_cap / cap } else { 0.0 };
-        let brk = ground * brake_share;
+        let cap = brake_cap + roll_cap + gb_drag + axle_drag + ret_drag;
+        let per_cap = if cap > 0.0 { ground / cap } else { 0.0 };
+        let brk = brake_cap * per_cap;
+        let (gb_w, axle_w, ret_w) = (gb_drag * per_cap, axle_drag * per_cap, ret_drag * per_cap);
+        m.gearbox += l_g + sync_loss + gb_w;
+        m.final_drive += l_fd + axle_w;
+        m.retarder += ret_w - res.ground_work[GB_IN];
         m.brakes += brk;
-        m.rolling += ground - brk;
+        m.rolling += ground - brk - gb_w - axle_w - ret_w;
+        let ww_mid = 0.5 * (w_w + self.driveline.speed(WHEEL));
         m.aero += f_aero * r * ww_mid * h;
         m.grade += f_grade * r * ww_mid * h;
         m.distance_m += ww_mid * r * h;
 
-        let brake_acting = res.ground_torque[WHEEL].abs() * brake_share;
+        let wheel_friction = res.ground_torque[WHEEL].abs();
+        let share = |c: f64| if cap > 0.0 { wheel_friction * c / cap } else { 0.0 };
+        let (brake_acting, ret_acting) = (share(brake_cap), share(ret_drag));
+        // Stage torques for next step's loss maps: into the gearbox, and into the axle.
+        let t_in = res.coupling_in[1];
+        let t_axle = if g > 0 {
+            (t_in - gb_stage_loss) * self.gearbox.ratio(g)
+        } else {
+            0.0
+        };
+        self.last_stage_torque = (t_in, t_axle);
         self.publish_step(
             &eout,
             t_aux,
             cap_kin,
             res.coupling_in[0],
-            res.coupling_out[1],
+            res.coupling_out[1] - gb_drag,
             brake_acting,
+            ret_acting,
             f_aero,
             h,
         );
@@ -434,11 +495,12 @@ impl Vehicle {
         t_clutch: f64,
         t_out: f64,
         brake: f64,
+        retarder: f64,
         f_aero: f64,
         h: f64,
     ) {
         let g = self.gearbox.gear();
-        let fd = self.final_drive;
+        let (fd_ratio, fd_eff) = (self.final_drive.ratio, self.final_drive.efficiency);
         let b = self.bus.block_mut(SignalId(0), N_PLANT);
         b[Slot::engine_torque as usize] = eout.torque.0;
         b[Slot::engine_indicated as usize] = eout.indicated.0;
@@ -447,14 +509,15 @@ impl Vehicle {
         b[Slot::aux_torque as usize] = t_aux;
         b[Slot::clutch_capacity as usize] = cap;
         b[Slot::clutch_torque as usize] = t_clutch;
-        // Torque out of the gearbox: the lumped coupling's output referred back through the
-        // final drive.
+        // Torque out of the gearbox: the lumped coupling's output (less the gear's loss-map
+        // drag) referred back through the final drive.
         b[Slot::gb_out_torque as usize] = if g > 0 {
-            t_out / (fd.ratio * fd.efficiency)
+            t_out / (fd_ratio * fd_eff)
         } else {
             0.0
         };
         b[Slot::brake_torque as usize] = brake;
+        b[Slot::retarder_torque as usize] = retarder;
         b[Slot::aero_force as usize] = f_aero;
         let v = self.driveline.speed(WHEEL) * self.wheel.radius_m;
         let a = (v - self.last_speed) * (1.0 / h);
@@ -488,6 +551,7 @@ impl Vehicle {
         b[Slot::gb_out_speed as usize] = ww * self.final_drive.ratio;
         b[Slot::gb_loss as usize] = m.gearbox;
         b[Slot::fd_loss as usize] = m.final_drive;
+        b[Slot::retarder_loss as usize] = m.retarder;
         b[Slot::wheel_speed as usize] = ww;
         b[Slot::brake_work as usize] = m.brakes;
         b[Slot::speed as usize] = v;
@@ -519,6 +583,15 @@ impl Vehicle {
         }
         self.last_speed = v;
         self.publish(v, 0.0);
+    }
+
+    #[inline]
+    fn gearbox_ratio_or_zero(&self, g: usize) -> f64 {
+        if g > 0 {
+            self.gearbox.ratio(g)
+        } else {
+            0.0
+        }
     }
 
     /// Auxiliary load torque at engine speed `w`.
