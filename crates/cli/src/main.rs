@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use drivelab_analysis::{summarize, RunContext, Summary};
 use drivelab_core::signal::Override;
+use drivelab_io::vecto::import::{import_job, ImportOptions};
 use drivelab_io::{
     cycle_csv, embedded, mission_csv, results, scenario_file, time_table, vehicle_file,
 };
@@ -24,6 +25,8 @@ Examples:
   drivelab run --scenario wot
   drivelab run --scenario cruise --speed-kmh 50 --grade-pct 2
   drivelab compare drivelab-out/city-bus-manhattan_bus drivelab-out/city-bus-wot
+  drivelab run --vehicle long-haul-40t --mission long_haul --payload-kg 12900
+  drivelab import vecto truck/Truck.vecto -o truck.toml
   drivelab list cycles
   drivelab check my_bus.toml";
 
@@ -78,9 +81,35 @@ enum Command {
     /// Validate a vehicle file without running it.
     #[command(after_help = "Example:\n  drivelab check data/presets/city-bus.toml")]
     Check {
-        /// Vehicle file (TOML) or preset name.
+        /// Vehicle file (TOML), VECTO job (.vecto) or preset name.
         vehicle: String,
     },
+    /// Convert another tool's vehicle description into a drivelab vehicle file.
+    #[command(
+        after_help = "Examples:\n  drivelab import vecto \"data/vecto-source/generic/40t Long Haul Truck/40t_Long_Haul_Truck.vecto\" -o truck.toml\n  drivelab import vecto job.vecto --mission regional_delivery --payload-kg 12900 -o truck.toml"
+    )]
+    Import {
+        /// Source format.
+        format: ImportFormat,
+        /// The job file (.vecto) with its component files beside it.
+        job: PathBuf,
+        /// The vehicle file to write (TOML).
+        #[arg(short, long)]
+        out: PathBuf,
+        /// Mission the vehicle is loaded for (declaration mode: body/trailer and payload from
+        /// VECTO's segment table) [default: the job's first cycle].
+        #[arg(long)]
+        mission: Option<String>,
+        /// Payload, kg [default: the mission's reference payload].
+        #[arg(long)]
+        payload_kg: Option<f64>,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ImportFormat {
+    /// VECTO job file and its component files (.vveh, .veng, .vgbx, .vfld, .vmap, .vtlm …).
+    Vecto,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -150,6 +179,10 @@ struct RunArgs {
     /// Recording rate in Hz.
     #[arg(long, default_value_t = 10.0)]
     record_hz: f64,
+    /// Payload, kg (replaces the vehicle file's `chassis.payload_kg`; for a VECTO job, the
+    /// mission's reference payload).
+    #[arg(long)]
+    payload_kg: Option<f64>,
     /// Hold a signal: NAME=VALUE or NAME=FILE.csv (columns time_s,value). Repeatable.
     #[arg(long = "override", value_name = "NAME=VALUE|FILE")]
     overrides: Vec<String>,
@@ -179,6 +212,7 @@ impl Default for RunArgs {
             out: None,
             record: None,
             record_hz: 10.0,
+            payload_kg: None,
             overrides: vec![],
             quiet: false,
         }
@@ -193,6 +227,13 @@ fn main() -> ExitCode {
         Command::Compare { runs } => compare(&runs),
         Command::Report { runs, out } => report(&runs, out),
         Command::Check { vehicle } => check(&vehicle),
+        Command::Import {
+            format: ImportFormat::Vecto,
+            job,
+            out,
+            mission,
+            payload_kg,
+        } => import_vecto(&job, &out, mission, payload_kg),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -422,7 +463,7 @@ fn with_scenario_file(a: &RunArgs) -> Result<RunArgs, Box<dyn std::error::Error>
 
 fn run(a: &RunArgs) -> Res {
     let a = &with_scenario_file(a)?;
-    let params = vehicle_file::load_vehicle(&a.vehicle)?;
+    let params = load_vehicle(&a.vehicle, a.mission.as_deref(), a.payload_kg)?;
     let record = match a.record.as_deref() {
         None => Record::Default,
         Some("all") => Record::All,
@@ -718,8 +759,69 @@ fn list(what: ListWhat, vehicle: &str) -> Res {
     Ok(())
 }
 
+/// A preset, vehicle file or VECTO job, with the payload set if one is given.
+fn load_vehicle(
+    vehicle: &str,
+    mission: Option<&str>,
+    payload_kg: Option<f64>,
+) -> Result<VehicleParams, Box<dyn std::error::Error>> {
+    if let Some(p) = payload_kg {
+        if !(p.is_finite() && p >= 0.0) {
+            return Err(format!("--payload-kg {p}: expected a mass ≥ 0 kg").into());
+        }
+    }
+    let path = std::path::Path::new(vehicle);
+    if path.extension().and_then(|e| e.to_str()) == Some("vecto") {
+        let opt = ImportOptions {
+            // Only an embedded mission name says which VECTO mission the loading is for.
+            mission: mission
+                .map(|m| m.to_ascii_lowercase())
+                .filter(|m| embedded::MISSIONS.iter().any(|e| e.0 == m)),
+            payload_kg,
+        };
+        let imp = import_job(path, &opt)?;
+        return Ok(imp.params);
+    }
+    let mut p = vehicle_file::load_vehicle(vehicle)?;
+    if let Some(kg) = payload_kg {
+        p.chassis.payload_kg = kg;
+        p.validate()?;
+    }
+    Ok(p)
+}
+
+fn import_vecto(
+    job: &std::path::Path,
+    out: &std::path::Path,
+    mission: Option<String>,
+    payload_kg: Option<f64>,
+) -> Res {
+    let imp = import_job(
+        job,
+        &ImportOptions {
+            mission,
+            payload_kg,
+        },
+    )?;
+    let text = imp.to_toml(&job.display().to_string())?;
+    results::write_atomic(out, |w| w.write_all(text.as_bytes()))?;
+    for n in &imp.notes {
+        println!("  {n}");
+    }
+    println!(
+        "{}: {} ({} gears, {:.0} kg + {:.0} kg payload) → {}",
+        job.display(),
+        imp.params.name,
+        imp.params.gearbox.ratios.len(),
+        imp.params.chassis.mass_kg,
+        imp.params.chassis.payload_kg,
+        out.display()
+    );
+    Ok(())
+}
+
 fn check(vehicle: &str) -> Res {
-    let p = vehicle_file::load_vehicle(vehicle)?;
+    let p = load_vehicle(vehicle, None, None)?;
     println!(
         "{vehicle}: ok — {} ({} gears, {:.0} kg)",
         p.name,

@@ -590,12 +590,20 @@ impl Driveline {
                 } else {
                     hi = hi.min(w);
                 }
-                let mut next = w - r / dr;
-                if !(next > lo && next < hi) && lo.is_finite() && hi.is_finite() {
-                    next = 0.5 * (lo + hi);
+                let newton = w - r / dr;
+                if (newton - w).abs() <= 1e-14 * (1.0 + w.abs()) {
+                    // The step is below rounding: `w` is the root to machine precision (and
+                    // may sit on a bracket end, where a bisection would wander off it).
+                    w = newton;
+                    forward(w, res);
+                    break;
                 }
+                // Newton inside the bracket; bisection otherwise. Only a Newton step that
+                // stays within one power-flow pattern is exact (the residual is linear there).
+                let bisect = !(newton > lo && newton < hi) && lo.is_finite() && hi.is_finite();
+                let next = if bisect { 0.5 * (lo + hi) } else { newton };
                 let (r2, dr2, p2) = forward(next, res);
-                let converged = p2 == pattern || (next - w).abs() <= 1e-14 * (1.0 + w.abs());
+                let converged = !bisect && p2 == pattern;
                 w = next;
                 (r, dr, pattern) = (r2, dr2, p2);
                 if converged {
@@ -620,6 +628,37 @@ mod tests {
         d.set_speed(0, w1);
         d.set_speed(1, w2);
         d
+    }
+
+    /// Regression: an island whose root lies on a bracket end (a Newton step below rounding)
+    /// with ideal gears (η = 1) once ended on a bisection midpoint, 282 N·m off balance. The
+    /// step must close the energy balance to rounding, whatever the efficiency.
+    #[test]
+    fn root_on_a_bracket_end_is_kept() {
+        for eff in [1.0, 0.999999, 0.98] {
+            let mut d = Driveline::new(&[5.1471, 0.1, 8260.734637756872]);
+            d.set_speed(0, 112.66148563909859);
+            d.set_speed(1, 112.66148563909859);
+            d.set_speed(2, 9.886055250886152);
+            let mut inp = StepInput::new();
+            inp.torque = [-7.066353775597673, 0.0, -42.5640650902019, 0.0];
+            inp.ground_capacity = [0.0, 0.0, 1007.0716545281542, 0.0];
+            inp.couplings[0] = Coupling::Friction {
+                kinetic: 1380.0,
+                static_: 1380.0,
+            };
+            inp.couplings[1] = Coupling::Gear {
+                ratio: 11.396,
+                efficiency: eff,
+            };
+            let ke0 = d.kinetic_energy();
+            let r = d.step(&inp, 1e-3);
+            let works: f64 = r.external_work.iter().sum::<f64>()
+                + r.ground_work.iter().sum::<f64>()
+                - r.coupling_loss.iter().sum::<f64>();
+            let err = d.kinetic_energy() - ke0 - works;
+            assert!(err.abs() < 1e-6, "η = {eff}: energy error {err} J");
+        }
     }
 
     /// Two inertias, a slipping clutch with constant torque Tc and no other torque: the slip

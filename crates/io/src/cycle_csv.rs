@@ -79,11 +79,22 @@ pub fn load_cycle(name_or_path: &str) -> Result<DriveCycle, IoError> {
             message: format!("cycle `{name_or_path}` is neither an embedded cycle (`drivelab list cycles`) nor an existing file"),
         });
     }
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("cycle");
+    if crate::vecto::cycle::is_vdri(path) {
+        let text = crate::vecto::json::read_text(path)?;
+        let src = path.display().to_string();
+        return match crate::vecto::cycle::parse_vdri(&text, stem, &src)? {
+            crate::vecto::cycle::Vdri::Time(c) => Ok(c),
+            crate::vecto::cycle::Vdri::Distance(_) => Err(IoError::content(
+                src,
+                "a distance-based cycle (<s>): give it with --mission",
+            )),
+        };
+    }
     let text = std::fs::read_to_string(path).map_err(|source| IoError::Fs {
         path: path.into(),
         source,
     })?;
-    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("cycle");
     parse_cycle(&text, stem, &path.display().to_string())
 }
 

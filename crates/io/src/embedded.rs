@@ -77,3 +77,6 @@ missions! {
 
 /// VECTO's declaration truck driver acceleration limits (`Truck.vacc`, EUPL).
 pub const TRUCK_VACC: &[u8] = include_bytes!("../../../data/vecto-source/Truck.vacc");
+
+/// VECTO's declaration segment table (`SegmentTable.csv`, VECTO 3.0.1, EUPL).
+pub const SEGMENT_TABLE: &str = include_str!("../../../data/vecto-source/SegmentTable.csv");

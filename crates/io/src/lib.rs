@@ -15,6 +15,7 @@ pub mod mission_csv;
 pub mod results;
 pub mod scenario_file;
 pub mod time_table;
+pub mod vecto;
 pub mod vehicle_file;
 
 pub use error::IoError;

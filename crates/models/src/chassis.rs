@@ -87,7 +87,12 @@ impl ChassisParams {
         let cda_factor = match &self.cda_speed_factor {
             Some(c) => {
                 for (i, k) in c.factor.iter().enumerate() {
-                    check_min(&format!("chassis.cda_speed_factor.factor[{i}]"), *k, 0.0, true)?;
+                    check_min(
+                        &format!("chassis.cda_speed_factor.factor[{i}]"),
+                        *k,
+                        0.0,
+                        true,
+                    )?;
                 }
                 Some(
                     Table1D::named(
@@ -212,6 +217,8 @@ mod tests {
         .build()
         .unwrap();
         // 54 km/h = 15 m/s, halfway between 36 and 72 km/h: factor 1.1.
-        assert!((c.aero_force(MetersPerSecond(15.0)).0 - 0.5 * 1.2 * 5.0 * 1.1 * 225.0).abs() < 1e-9);
+        assert!(
+            (c.aero_force(MetersPerSecond(15.0)).0 - 0.5 * 1.2 * 5.0 * 1.1 * 225.0).abs() < 1e-9
+        );
     }
 }

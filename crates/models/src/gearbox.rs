@@ -108,7 +108,10 @@ impl GearboxParams {
                 return Err(CoreError::param(
                     format!("gearbox.gear_loss_maps[{g}]"),
                     format!("\"{name}\""),
-                    format!("the name of a map in [gearbox.loss_maps]: {}", known.join(", ")),
+                    format!(
+                        "the name of a map in [gearbox.loss_maps]: {}",
+                        known.join(", ")
+                    ),
                 ));
             };
             loss_maps.push(m.build(&format!("gearbox.loss_maps.{name}"))?);
@@ -315,13 +318,20 @@ mod tests {
             loss_maps: BTreeMap::from([("indirect".to_string(), map.clone())]),
         };
         let e = p.build().unwrap_err().to_string();
-        assert!(e.contains("gear_loss_maps[1]") && e.contains("indirect"), "{e}");
+        assert!(
+            e.contains("gear_loss_maps[1]") && e.contains("indirect"),
+            "{e}"
+        );
         p.loss_maps.insert("direct".into(), map);
         let g = p.build().unwrap();
         assert!(g.has_loss_maps());
         assert_eq!(g.efficiency(1), 1.0);
         assert!((g.loss(2, 100.0, 0.0) - 20.0).abs() < 1e-12);
         p.efficiencies = vec![0.97, 0.98];
-        assert!(p.build().unwrap_err().to_string().contains("no efficiencies"));
+        assert!(p
+            .build()
+            .unwrap_err()
+            .to_string()
+            .contains("no efficiencies"));
     }
 }

@@ -107,6 +107,10 @@ mod tests {
         assert!(e.contains("axle.loss_map.loss_nm[1][1]"), "{e}");
         p.loss_nm[1][1] = 2.0;
         p.input_speed_rpm = vec![1000.0, 0.0];
-        assert!(p.build("x").unwrap_err().to_string().contains("input_speed_rpm"));
+        assert!(p
+            .build("x")
+            .unwrap_err()
+            .to_string()
+            .contains("input_speed_rpm"));
     }
 }

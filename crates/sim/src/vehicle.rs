@@ -462,7 +462,13 @@ impl Vehicle {
         m.distance_m += ww_mid * r * h;
 
         let wheel_friction = res.ground_torque[WHEEL].abs();
-        let share = |c: f64| if cap > 0.0 { wheel_friction * c / cap } else { 0.0 };
+        let share = |c: f64| {
+            if cap > 0.0 {
+                wheel_friction * c / cap
+            } else {
+                0.0
+            }
+        };
         let (brake_acting, ret_acting) = (share(brake_cap), share(ret_drag));
         // Stage torques for next step's loss maps: into the gearbox, and into the axle.
         let t_in = res.coupling_in[1];

@@ -1,0 +1,755 @@
+//! A VECTO job → a drivelab vehicle.
+//!
+//! What VECTO declares is converted; what drivelab needs and VECTO does not declare (clutch,
+//! controllers, brakes) is chosen by a rule stated here and in the vehicle file's notes.
+//!
+//! # Mass, rolling resistance, wheels (VECTO's declaration rules)
+//! * mass = curb mass + body/trailer mass + payload. In declaration mode the body or trailer
+//!   and the reference payload come from the segment table for the vehicle's class and the
+//!   mission (`SegmentTable.csv`); a payload given as a function (`f`, classes 1–3) is not
+//!   in the table: drivelab takes 75 % of the maximum payload (gross mass − curb − body) and
+//!   says so. In engineering mode the `.vveh`'s own `CurbWeightExtra` and `Loading` are used.
+//!   `--payload-kg` replaces the payload either way.
+//! * rolling resistance (VECTO's load-dependent tyre model, exponent β = 0.9):
+//!   `RRC = Σᵢ sᵢ·RRCᵢ·(sᵢ·m·g / (wᵢ·Fzᵢ))^(β−1)` over the axles, `sᵢ` the axle's share of the
+//!   weight, `wᵢ` its number of tyres (2, or 4 with twin tyres), `Fzᵢ` the tyre's ISO test
+//!   load. Declaration files leave the shares to the segment table (truck and trailer axles);
+//!   the trailer's tyres are not declared: drivelab gives them the truck's drive-axle tyre
+//!   (single-mounted) and says so.
+//! * wheel inertia = Σ per-wheel inertia × tyres per axle; radius = `rdyn` (mm → m).
+//!
+//! # Engine
+//! Full load and drag from `.vfld` (drivelab's friction curve is VECTO's drag torque with the
+//! sign turned), PT1 from `.vfld` (or VECTO's declaration `PT1.csv` where the file has none).
+//! VECTO's torque build-up has no instant part — the whole rise above the current torque
+//! follows PT1 — so the instant torque is 0. Fuel map gridded by [`super::fuel_map`].
+//!
+//! # Driveline
+//! Gears and axle with their loss maps (or efficiencies), traction interruption `TracInt` as
+//! the shift time, the retarder with its loss map. Torque-converter gearboxes (AT) are read but
+//! not simulated yet: the import stops with that message rather than drive a different
+//! gearbox. A manual gearbox (MT) is shifted by drivelab's shift controller like an AMT.
+//!
+//! # Chosen by drivelab (`[dl]` in the notes)
+//! Clutch capacity 1.5 × peak engine torque; service brakes for 0.8 g at gross mass; shift
+//! speeds from the full-load curve (upshift at the end of the torque plateau, downshift at
+//! 80 % of peak torque, never below idle + 300 rpm); start gear by VECTO's own rule (the
+//! highest gear that reaches idle speed at `StartSpeed` and keeps `StartTqReserve` at
+//! `StartAcc`); auxiliaries as a constant power (VECTO's technology tables are not part of the
+//! public data set); controller gains from the city bus, the idle governor scaled with the
+//! engine's inertia.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use drivelab_controls::driver::DriverParams;
+use drivelab_controls::ecu::{EcuParams, PedalMapParams};
+use drivelab_controls::tcu::TcuParams;
+use drivelab_models::auxiliaries::AuxiliariesParams;
+use drivelab_models::brakes::BrakesParams;
+use drivelab_models::chassis::ChassisParams;
+use drivelab_models::clutch::ClutchParams;
+use drivelab_models::engine::{EngineParams, ThermalParams, TorqueBuildUpParams};
+use drivelab_models::final_drive::FinalDriveParams;
+use drivelab_models::gearbox::GearboxParams;
+use drivelab_models::loss_map::LossMapParams;
+use drivelab_models::params::SpeedTorqueCurve;
+use drivelab_models::retarder::{RetarderParams, RetarderPosition};
+use drivelab_models::wheel::WheelParams;
+use drivelab_sim::vehicle::FuelParams;
+use drivelab_sim::VehicleParams;
+
+use super::curves::{self, FullLoad};
+use super::json::{self, file_ref};
+use super::{fuel_map, segment};
+use crate::error::IoError;
+
+/// What to import for.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ImportOptions {
+    /// Mission (drivelab name, e.g. `long_haul`): picks body/trailer and reference payload in
+    /// declaration mode. None: the job's first cycle, else the class's first mission.
+    pub mission: Option<String>,
+    /// Payload, kg (replaces the reference payload).
+    pub payload_kg: Option<f64>,
+}
+
+/// An imported vehicle and what the import did.
+#[derive(Debug, Clone)]
+pub struct Imported {
+    pub params: VehicleParams,
+    /// Mission the mass was set up for (drivelab name), if any.
+    pub mission: Option<String>,
+    /// Conversions and choices, one line each (written into the vehicle file).
+    pub notes: Vec<String>,
+}
+
+const G: f64 = 9.81;
+/// VECTO's air density, kg/m³.
+const AIR_DENSITY: f64 = 1.188;
+/// Exponent of VECTO's load-dependent rolling resistance.
+const RRC_BETA: f64 = 0.9;
+
+/// Imports the VECTO job at `job_path`.
+pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoError> {
+    let job: json::Job = json::read(job_path)?;
+    let dir = job_path.parent().unwrap_or(Path::new("."));
+    let need = |name: &str, what: &str| {
+        file_ref(dir, name).ok_or_else(|| {
+            IoError::content(
+                job_path.display().to_string(),
+                format!("{what} is `{name}`; a vehicle needs one"),
+            )
+        })
+    };
+    let veh_path = need(&job.vehicle_file, "VehicleFile")?;
+    let eng_path = need(&job.engine_file, "EngineFile")?;
+    let gbx_path = need(&job.gearbox_file, "GearboxFile")?;
+    let veh: json::Vehicle = json::read(&veh_path)?;
+    let eng: json::Engine = json::read(&eng_path)?;
+    let gbx: json::Gearbox = json::read(&gbx_path)?;
+    let mut notes = vec![format!(
+        "imported from VECTO job {} ({} mode)",
+        job_path
+            .file_name()
+            .and_then(|s| s.to_str())
+            .unwrap_or("job"),
+        if job.saved_in_decl_mode {
+            "declaration"
+        } else {
+            "engineering"
+        }
+    )];
+
+    // Engine.
+    let eng_dir = eng_path.parent().unwrap_or(dir);
+    let fld_path = file_ref(eng_dir, &eng.full_load_curve).ok_or_else(|| {
+        IoError::content(
+            eng_path.display().to_string(),
+            "FullLoadCurve names no file",
+        )
+    })?;
+    let map_path = file_ref(eng_dir, &eng.fuel_map)
+        .ok_or_else(|| IoError::content(eng_path.display().to_string(), "FuelMap names no file"))?;
+    let fld_src = fld_path.display().to_string();
+    let fld = curves::read_vfld(&json::read_text(&fld_path)?, &fld_src)?;
+    let map_src = map_path.display().to_string();
+    let points = curves::read_vmap(&json::read_text(&map_path)?, &map_src)?;
+    let gridded = fuel_map::grid(&points, &map_src, &fld, &fld_src)?;
+    notes.extend(gridded.notes.iter().cloned());
+    let t_max = fld.full_load_nm.iter().copied().fold(0.0, f64::max);
+    let pt1 = match &fld.pt1_s {
+        Some(p) => p.clone(),
+        None => {
+            notes.push("PT1: none in the full-load file; VECTO's declaration PT1.csv used".into());
+            declaration_pt1(&fld.speed_rpm)
+        }
+    };
+    let n_top = *fld.speed_rpm.last().unwrap_or(&2500.0);
+    let engine = EngineParams {
+        inertia_kgm2: eng.inertia,
+        idle_speed_rpm: eng.idling_speed,
+        stall_speed_rpm: (eng.idling_speed * 0.45).round(),
+        start_speed_rpm: (eng.idling_speed * 0.7).round(),
+        starter_torque_nm: (0.25 * t_max).round(),
+        full_load: SpeedTorqueCurve {
+            speed_rpm: fld.speed_rpm.clone(),
+            torque_nm: fld.full_load_nm.clone(),
+        },
+        friction: SpeedTorqueCurve {
+            speed_rpm: fld.speed_rpm.clone(),
+            torque_nm: fld.drag_nm.iter().map(|d| -d).collect(),
+        },
+        exhaust_brake: SpeedTorqueCurve {
+            speed_rpm: vec![0.0, n_top],
+            torque_nm: vec![0.0, 0.0],
+        },
+        torque_build_up: TorqueBuildUpParams {
+            speed_rpm: fld.speed_rpm.clone(),
+            time_constant_s: pt1,
+            instant_speed_rpm: vec![0.0, n_top],
+            instant_torque_nm: vec![0.0, 0.0],
+        },
+        fuel_map: gridded.map,
+        thermal: ThermalParams {
+            time_constant_s: 50.0,
+            nominal_temp_k: 363.0,
+            ambient_temp_k: 298.0,
+            initial_temp_k: 363.0,
+        },
+    };
+
+    // Gearbox and axle.
+    let gbx_dir = gbx_path.parent().unwrap_or(dir);
+    let gsrc = gbx_path.display().to_string();
+    let tc = gbx.torque_converter.as_ref().is_some_and(|t| t.enabled);
+    if gbx.gearbox_type.eq_ignore_ascii_case("AT") || tc {
+        if let Some(f) = gbx
+            .torque_converter
+            .as_ref()
+            .and_then(|t| file_ref(gbx_dir, &t.file))
+        {
+            curves::read_vtcc(&json::read_text(&f)?, &f.display().to_string())?;
+        }
+        return Err(IoError::content(
+            gsrc,
+            "GearboxType AT with a torque converter: drivelab reads the converter (.vtcc) but does not simulate torque-converter gearboxes yet; import an AMT or MT vehicle",
+        ));
+    }
+    if gbx.gears.len() < 2 {
+        return Err(IoError::content(
+            gsrc,
+            format!(
+                "{} gear entries; expected the axle and at least one gear",
+                gbx.gears.len()
+            ),
+        ));
+    }
+    let mut maps: BTreeMap<String, LossMapParams> = BTreeMap::new();
+    let mut loss_of = |g: &json::Gear, what: &str| -> Result<Result<String, f64>, IoError> {
+        if let Some(f) = g.loss_map.as_deref().and_then(|n| file_ref(gbx_dir, n)) {
+            let key = slug(f.file_stem().and_then(|s| s.to_str()).unwrap_or("map"));
+            if !maps.contains_key(&key) {
+                let m = curves::read_vtlm(&json::read_text(&f)?, &f.display().to_string())?;
+                maps.insert(key.clone(), m);
+            }
+            return Ok(Ok(key));
+        }
+        let eff = match &g.efficiency {
+            Some(serde_json::Value::Number(n)) => n.as_f64(),
+            Some(serde_json::Value::String(s)) => s.trim().parse().ok(),
+            _ => None,
+        };
+        eff.map(Err).ok_or_else(|| {
+            IoError::content(
+                gsrc.clone(),
+                format!("{what} has neither a LossMap file nor an Efficiency"),
+            )
+        })
+    };
+    let axle = loss_of(&gbx.gears[0], "the axle (Gears[0])")?;
+    let mut gear_maps = Vec::new();
+    let mut effs = Vec::new();
+    for (k, g) in gbx.gears.iter().enumerate().skip(1) {
+        match loss_of(g, &format!("gear {k}"))? {
+            Ok(m) => gear_maps.push(m),
+            Err(e) => effs.push(e),
+        }
+    }
+    if !gear_maps.is_empty() && !effs.is_empty() {
+        return Err(IoError::content(
+            gsrc,
+            "some gears have loss maps and some efficiencies; drivelab takes one kind for a gearbox",
+        ));
+    }
+    let (axle_map, axle_eff) = match axle {
+        Ok(key) => (maps.get(&key).cloned(), 1.0),
+        Err(e) => (None, e),
+    };
+    // The axle's map lives in final_drive; keep only the gears' maps in the gearbox.
+    let gear_map_set: BTreeMap<String, LossMapParams> = maps
+        .iter()
+        .filter(|(k, _)| gear_maps.contains(k))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    let ratios: Vec<f64> = gbx.gears[1..].iter().map(|g| g.ratio).collect();
+    let n_gears = ratios.len();
+    let shift_time = if gbx.trac_int > 0.0 {
+        gbx.trac_int
+    } else {
+        1.0
+    };
+    if gbx.trac_int <= 0.0 {
+        notes.push("shift time: TracInt is 0 in the gearbox file; 1 s used [dl]".into());
+    }
+    if gbx.gearbox_type.eq_ignore_ascii_case("MT") {
+        notes
+            .push("manual gearbox: shifted by drivelab's shift controller (as an AMT) [dl]".into());
+    }
+    let polygon = gbx.gears[1..].iter().find_map(|g| {
+        g.shift_polygon
+            .as_deref()
+            .and_then(|n| file_ref(gbx_dir, n))
+    });
+    let polygon = match polygon {
+        Some(f) => Some(curves::read_vgbs(
+            &json::read_text(&f)?,
+            &f.display().to_string(),
+        )?),
+        None => None,
+    };
+
+    // Vehicle: mass, loading, tyres.
+    let vsrc = veh_path.display().to_string();
+    let veh_dir = veh_path.parent().unwrap_or(dir);
+    let mission = opt
+        .mission
+        .clone()
+        .or_else(|| job.cycles.first().and_then(|c| segment::mission_key(c)));
+    let gvw_kg = veh.mass_max * 1000.0;
+    let (body_kg, ref_payload_kg, shares) = if job.saved_in_decl_mode {
+        let seg = segment::lookup(&veh.veh_cat, &veh.axle_config.kind, veh.mass_max)
+            .map_err(|m| IoError::content(vsrc.clone(), m))?;
+        let m = match &mission {
+            Some(m) => m.clone(),
+            None => seg.missions.first().cloned().unwrap_or_default(),
+        };
+        let load = seg
+            .loading(&m)
+            .map_err(|e| IoError::content(vsrc.clone(), e))?;
+        notes.push(format!(
+            "mass: HDV class {} on {m}: body/trailer {} kg (segment table)",
+            seg.class, load.body_kg
+        ));
+        let payload = match load.payload_kg {
+            Some(p) => {
+                notes.push(format!("payload: reference payload {p} kg (segment table)"));
+                p
+            }
+            None => {
+                let p = (0.75 * (gvw_kg - veh.curb_weight - load.body_kg))
+                    .max(0.0)
+                    .round();
+                notes.push(format!(
+                    "payload: the segment table gives the class-{} payload as a function of gross mass; drivelab takes 75 % of the maximum payload ({gvw_kg} − {} − {} kg): {p} kg [dl]",
+                    seg.class, veh.curb_weight, load.body_kg
+                ));
+                p
+            }
+        };
+        (veh.curb_weight_extra + load.body_kg, payload, Some(load))
+    } else {
+        (veh.curb_weight_extra, veh.loading, None)
+    };
+    let payload_kg = opt.payload_kg.unwrap_or(ref_payload_kg);
+    if let Some(p) = opt.payload_kg {
+        notes.push(format!("payload: {p} kg as asked"));
+    }
+    let mass_kg = veh.curb_weight + body_kg;
+    let total = mass_kg + payload_kg;
+
+    // Axles: weight shares, rolling resistance, wheel inertia.
+    let axles = &veh.axle_config.axles;
+    if axles.is_empty() {
+        return Err(IoError::content(vsrc, "AxleConfig has no axles"));
+    }
+    let mut tyres: Vec<(f64, f64, f64, f64, f64)> = Vec::new(); // share, rrc, fz, wheels, inertia
+    let file_shares: f64 = axles.iter().map(|a| a.axle_weight_share).sum();
+    if file_shares > 0.0 {
+        for a in axles {
+            let w = if a.twin_tyres { 4.0 } else { 2.0 };
+            tyres.push((
+                a.axle_weight_share / file_shares,
+                a.rrc_iso,
+                a.fz_iso,
+                w,
+                a.inertia,
+            ));
+        }
+    } else {
+        let Some(load) = &shares else {
+            return Err(IoError::content(
+                vsrc,
+                "the axles' AxleWeightShare are all 0 and the file is not in declaration mode (no segment table to take them from)",
+            ));
+        };
+        if load.truck_axles_pct.len() != axles.len() {
+            return Err(IoError::content(
+                vsrc,
+                format!(
+                    "{} axles, but the segment table gives {} truck-axle shares",
+                    axles.len(),
+                    load.truck_axles_pct.len()
+                ),
+            ));
+        }
+        for (a, s) in axles.iter().zip(&load.truck_axles_pct) {
+            let w = if a.twin_tyres { 4.0 } else { 2.0 };
+            tyres.push((s / 100.0, a.rrc_iso, a.fz_iso, w, a.inertia));
+        }
+        if let Some((pct, n)) = load.trailer_axles {
+            let drive = axles
+                .iter()
+                .find(|a| a.twin_tyres)
+                .unwrap_or(&axles[axles.len() - 1]);
+            for _ in 0..n {
+                tyres.push((
+                    pct / 100.0 / n as f64,
+                    drive.rrc_iso,
+                    drive.fz_iso,
+                    2.0,
+                    drive.inertia,
+                ));
+            }
+            notes.push(format!(
+                "trailer: {n} axles carrying {pct} % (segment table), tyres not declared: the truck's drive-axle tyre single-mounted (RRC {}, Fz {} N) [dl]",
+                drive.rrc_iso, drive.fz_iso
+            ));
+        }
+    }
+    let mut rrc = 0.0;
+    for &(s, c, fz, w, _) in &tyres {
+        if fz <= 0.0 || c < 0.0 {
+            return Err(IoError::content(
+                vsrc,
+                format!(
+                    "an axle has RRCISO {c} and FzISO {fz} N; expected RRC ≥ 0 and a test load > 0"
+                ),
+            ));
+        }
+        rrc += s * c * (s * total * G / (w * fz)).powf(RRC_BETA - 1.0);
+    }
+    notes.push(format!(
+        "rolling resistance: {rrc:.6} at {total} kg (VECTO's load-dependent tyre model over {} axles)",
+        tyres.len()
+    ));
+    let wheel_inertia: f64 = tyres.iter().map(|t| t.3 * t.4).sum();
+    let radius = veh.rdyn_mm / 1000.0;
+    let cda_speed_factor = match veh.cd_corr_mode.as_str() {
+        "CdOfVeng" => match file_ref(veh_dir, &veh.cd_corr_file) {
+            Some(f) => {
+                notes.push("CdA: speed-dependent factor from the .vcdv file".into());
+                Some(curves::read_vcdv(
+                    &json::read_text(&f)?,
+                    &f.display().to_string(),
+                )?)
+            }
+            None => None,
+        },
+        "CdOfVdecl" => {
+            notes.push(
+                "CdA: VECTO's declaration cross-wind correction is not applied (CdA constant)"
+                    .into(),
+            );
+            None
+        }
+        "" | "Off" | "CdofV" => None,
+        other => {
+            notes.push(format!(
+                "CdA: correction mode `{other}` is not supported; CdA constant"
+            ));
+            None
+        }
+    };
+    let retarder = match &veh.retarder {
+        Some(r)
+            if !matches!(
+                r.kind.to_ascii_lowercase().as_str(),
+                "none" | "" | "losses included in gearbox"
+            ) =>
+        {
+            let position = if r.kind.to_ascii_lowercase().contains("primary")
+                || r.kind.to_ascii_lowercase().contains("input")
+            {
+                RetarderPosition::Primary
+            } else {
+                RetarderPosition::Secondary
+            };
+            let f = file_ref(veh_dir, &r.file).ok_or_else(|| {
+                IoError::content(
+                    vsrc.clone(),
+                    format!("Retarder type {} names no loss file", r.kind),
+                )
+            })?;
+            notes.push(format!(
+                "retarder: {} (ratio {}), idle losses from {}; no braking capacity declared, so it brakes nothing",
+                r.kind,
+                r.ratio,
+                f.file_name().and_then(|s| s.to_str()).unwrap_or("")
+            ));
+            Some(RetarderParams {
+                position,
+                ratio: r.ratio,
+                loss: curves::read_vrlm(&json::read_text(&f)?, &f.display().to_string())?,
+                brake_capacity: None,
+            })
+        }
+        _ => None,
+    };
+
+    // Controllers and the parts VECTO does not declare.
+    let (up, down) = shift_speeds(&fld, eng.idling_speed, polygon.as_ref(), t_max);
+    let start_gear = start_gear(
+        &ratios,
+        gbx.gears[0].ratio,
+        radius,
+        total,
+        rrc,
+        &fld,
+        eng.idling_speed,
+        &gbx,
+    );
+    notes.push(format!(
+        "shift speeds: up {up} rpm, down {down} rpm ({}), start gear {start_gear} (VECTO's start rule) [dl]",
+        if polygon.is_some() { "the shift polygon's at half peak torque" } else { "from the full-load curve" }
+    ));
+    let aux_w = aux_power(&mission);
+    notes.push(format!(
+        "auxiliaries: {aux_w} W constant (VECTO's technology power tables are not in the public data) [dl]"
+    ));
+    let j_ratio = eng.inertia / 2.1;
+    let ind_max = fld
+        .full_load_nm
+        .iter()
+        .zip(&fld.drag_nm)
+        .map(|(f, d)| f - d)
+        .fold(0.0, f64::max)
+        .ceil();
+    let name = slug(
+        job_path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("vecto"),
+    );
+    let params = VehicleParams {
+        name,
+        description: format!(
+            "{} from VECTO: {}, {n_gears}-speed {}, axle {}",
+            if veh.veh_cat.is_empty() {
+                "vehicle"
+            } else {
+                &veh.veh_cat
+            },
+            if eng.model_name.is_empty() {
+                "engine"
+            } else {
+                &eng.model_name
+            },
+            if gbx.gearbox_type.is_empty() {
+                "AMT"
+            } else {
+                &gbx.gearbox_type
+            },
+            gbx.gears[0].ratio
+        ),
+        chassis: ChassisParams {
+            mass_kg,
+            payload_kg,
+            cda_m2: veh.cda,
+            cda_speed_factor,
+            air_density_kg_per_m3: AIR_DENSITY,
+            rolling_coeff: rrc,
+            rolling_speed_coeff_s_per_m: 0.0,
+            gravity_mps2: G,
+        },
+        wheels: WheelParams {
+            radius_m: radius,
+            inertia_kgm2: wheel_inertia,
+        },
+        final_drive: FinalDriveParams {
+            ratio: gbx.gears[0].ratio,
+            efficiency: axle_eff,
+            loss_map: axle_map,
+        },
+        gearbox: GearboxParams {
+            ratios: ratios.clone(),
+            efficiencies: effs,
+            inertias_kgm2: vec![gbx.inertia; n_gears],
+            shift_time_s: shift_time,
+            gear_loss_maps: gear_maps,
+            loss_maps: gear_map_set,
+        },
+        clutch: ClutchParams {
+            max_torque_nm: (1.5 * t_max).round(),
+            static_factor: 1.0,
+            disc_inertia_kgm2: 0.1,
+        },
+        engine,
+        auxiliaries: AuxiliariesParams {
+            power_w: aux_w,
+            torque_nm: 0.0,
+            min_speed_rpm: (eng.idling_speed * 0.5).round(),
+        },
+        brakes: BrakesParams {
+            max_torque_nm: (0.8 * G * gvw_kg.max(total) * radius).round(),
+        },
+        retarder,
+        fuel: FuelParams {
+            name: "diesel".into(),
+            density_kg_per_l: 0.836,
+            co2_kg_per_kg: 3.13,
+            lower_heating_value_mj_per_kg: 42.7,
+        },
+        driver: DriverParams {
+            rate_hz: 100.0,
+            kp_per_mps: 0.4,
+            ki_per_m: 0.3,
+            kff_per_mps2: 0.3,
+            brake_gain: 0.3,
+            stop_speed_mps: 0.3,
+            hold_brake_pct: 30.0,
+            clutch_engage_start_rpm: eng.idling_speed + 50.0,
+            clutch_engage_full_rpm: eng.idling_speed + 450.0,
+            clutch_engage_start_full_pedal_rpm: (eng.idling_speed + 400.0).min(down),
+        },
+        ecu: EcuParams {
+            rate_hz: 100.0,
+            idle_speed_rpm: eng.idling_speed,
+            idle_kp_nm_per_rpm: round3(2.0 * j_ratio),
+            idle_ki_nm_per_rpm_s: round3(20.0 * j_ratio),
+            max_torque_nm: ind_max,
+            max_brake_torque_nm: (0.8 * G * gvw_kg.max(total) * radius).round(),
+            exhaust_brake_pedal_pct: 5.0,
+            pedal_map: PedalMapParams {
+                pedal_pct: vec![0.0, 100.0],
+                speed_rpm: vec![0.0, n_top],
+                torque_nm: vec![vec![0.0, 0.0], vec![ind_max, ind_max]],
+            },
+        },
+        tcu: TcuParams {
+            rate_hz: 100.0,
+            upshift_rpm: up,
+            downshift_rpm: down,
+            hysteresis_rpm: 100.0,
+            min_time_between_shifts_s: 2.0,
+            clutch_close_time_s: 0.2,
+            start_gear,
+            torque_ramp_nm_per_s: 10_000.0,
+        },
+    };
+    params.validate().map_err(|e| {
+        IoError::content(
+            job_path.display().to_string(),
+            format!("the imported vehicle is not valid: {e}"),
+        )
+    })?;
+    Ok(Imported {
+        params,
+        mission,
+        notes,
+    })
+}
+
+impl Imported {
+    /// The vehicle file: a comment block with the source, licence and every conversion and
+    /// choice, then the parameters (reading it back gives the same parameters, bit for bit).
+    pub fn to_toml(&self, source: &str) -> Result<String, IoError> {
+        let mut out = format!(
+            "# drivelab vehicle imported from VECTO input data: {source}\n# `drivelab import vecto` wrote this file; VECTO data are (c) European Union, EUPL\n# (licence beside the source files). Units are in the key names. What the import did:\n"
+        );
+        for n in &self.notes {
+            out.push_str("#   ");
+            out.push_str(n);
+            out.push('\n');
+        }
+        out.push('\n');
+        out.push_str(&crate::vehicle_file::to_toml(&self.params)?);
+        Ok(out)
+    }
+}
+
+fn round3(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
+/// A file stem as a lower-case name with dashes (`40t_Long_Haul Truck` → `40t-long-haul-truck`).
+pub fn slug(s: &str) -> String {
+    let mut out = String::new();
+    for c in s.chars() {
+        if c.is_ascii_alphanumeric() {
+            out.push(c.to_ascii_lowercase());
+        } else if !out.ends_with('-') && !out.is_empty() {
+            out.push('-');
+        }
+    }
+    out.trim_end_matches('-').to_string()
+}
+
+/// VECTO's declaration PT1 (`PT1.csv`) at `speeds`.
+fn declaration_pt1(speeds: &[f64]) -> Vec<f64> {
+    const N: [f64; 10] = [
+        400.0, 800.0, 1000.0, 1200.0, 1400.0, 1500.0, 1750.0, 1800.0, 2000.0, 2500.0,
+    ];
+    const T: [f64; 10] = [0.0, 0.47, 0.58, 0.53, 0.46, 0.43, 0.22, 0.2, 0.11, 0.11];
+    speeds
+        .iter()
+        .map(|&n| {
+            let i = N.partition_point(|x| *x <= n).clamp(1, N.len() - 1);
+            let f = ((n - N[i - 1]) / (N[i] - N[i - 1])).clamp(0.0, 1.0);
+            T[i - 1] + f * (T[i] - T[i - 1])
+        })
+        .collect()
+}
+
+fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    let i = xs.partition_point(|v| *v <= x).clamp(1, xs.len() - 1);
+    let f = ((x - xs[i - 1]) / (xs[i] - xs[i - 1])).clamp(0.0, 1.0);
+    ys[i - 1] + f * (ys[i] - ys[i - 1])
+}
+
+/// Upshift and downshift engine speeds, rpm.
+fn shift_speeds(
+    fld: &FullLoad,
+    idle: f64,
+    polygon: Option<&curves::ShiftPolygon>,
+    t_max: f64,
+) -> (f64, f64) {
+    let (up, down) = match polygon {
+        Some(p) => (
+            interp(&p.torque_nm, &p.up_rpm, 0.5 * t_max),
+            interp(&p.torque_nm, &p.down_rpm, 0.5 * t_max),
+        ),
+        None => {
+            let plateau_end = fld
+                .speed_rpm
+                .iter()
+                .zip(&fld.full_load_nm)
+                .filter(|(_, t)| **t >= 0.98 * t_max)
+                .map(|(n, _)| *n)
+                .fold(idle, f64::max);
+            // Lowest speed with 80 % of peak torque, by the curve's segments.
+            let mut n80 = idle;
+            for w in 0..fld.speed_rpm.len().saturating_sub(1) {
+                let (n0, n1) = (fld.speed_rpm[w], fld.speed_rpm[w + 1]);
+                let (t0, t1) = (fld.full_load_nm[w], fld.full_load_nm[w + 1]);
+                let target = 0.8 * t_max;
+                if t0 < target && t1 >= target {
+                    n80 = n0 + (n1 - n0) * (target - t0) / (t1 - t0);
+                    break;
+                }
+            }
+            (plateau_end, n80)
+        }
+    };
+    let down = down.max(idle + 300.0).round();
+    let up = up.max(down + 300.0).round();
+    (up, down)
+}
+
+/// VECTO's start-gear rule: the highest gear in which the engine reaches idle speed at the
+/// start speed and that leaves the start torque reserve at the start acceleration.
+#[allow(clippy::too_many_arguments)]
+fn start_gear(
+    ratios: &[f64],
+    axle: f64,
+    radius: f64,
+    mass: f64,
+    rrc: f64,
+    fld: &FullLoad,
+    idle: f64,
+    gbx: &json::Gearbox,
+) -> usize {
+    let f_wheel = mass * (gbx.start_acc + rrc * G);
+    let t_idle = interp(&fld.speed_rpm, &fld.full_load_nm, idle);
+    let mut best = 1;
+    for (k, &i) in ratios.iter().enumerate() {
+        let n_at_start = gbx.start_speed / radius * i * axle * 60.0 / (2.0 * std::f64::consts::PI);
+        let t_need = f_wheel * radius / (i * axle * 0.95);
+        if n_at_start >= idle && t_need <= (1.0 - gbx.start_tq_reserve / 100.0) * t_idle {
+            best = k + 1;
+        }
+    }
+    best
+}
+
+/// Constant auxiliary power for a mission, W [dl].
+fn aux_power(mission: &Option<String>) -> f64 {
+    match mission.as_deref() {
+        Some("long_haul") => 4000.0,
+        Some("regional_delivery") => 3500.0,
+        Some("urban_delivery" | "municipal_utility" | "construction") => 3000.0,
+        Some("coach" | "interurban_bus") => 6000.0,
+        Some(m) if m.starts_with("citybus") => 8000.0,
+        _ => 3500.0,
+    }
+}
