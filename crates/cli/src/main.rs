@@ -103,6 +103,9 @@ enum Command {
         /// Payload, kg [default: the mission's reference payload].
         #[arg(long)]
         payload_kg: Option<f64>,
+        /// Name of the vehicle [default: from the job file's name].
+        #[arg(long)]
+        name: Option<String>,
     },
 }
 
@@ -233,7 +236,16 @@ fn main() -> ExitCode {
             out,
             mission,
             payload_kg,
-        } => import_vecto(&job, &out, mission, payload_kg),
+            name,
+        } => import_vecto(
+            &job,
+            &out,
+            ImportOptions {
+                mission,
+                payload_kg,
+                name,
+            },
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -778,6 +790,7 @@ fn load_vehicle(
                 .map(|m| m.to_ascii_lowercase())
                 .filter(|m| embedded::MISSIONS.iter().any(|e| e.0 == m)),
             payload_kg,
+            name: None,
         };
         let imp = import_job(path, &opt)?;
         return Ok(imp.params);
@@ -790,19 +803,13 @@ fn load_vehicle(
     Ok(p)
 }
 
-fn import_vecto(
-    job: &std::path::Path,
-    out: &std::path::Path,
-    mission: Option<String>,
-    payload_kg: Option<f64>,
-) -> Res {
-    let imp = import_job(
-        job,
-        &ImportOptions {
-            mission,
-            payload_kg,
-        },
-    )?;
+fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions) -> Res {
+    if let Some(p) = opt.payload_kg {
+        if !(p.is_finite() && p >= 0.0) {
+            return Err(format!("--payload-kg {p}: expected a mass ≥ 0 kg").into());
+        }
+    }
+    let imp = import_job(job, &opt)?;
     let text = imp.to_toml(&job.display().to_string())?;
     results::write_atomic(out, |w| w.write_all(text.as_bytes()))?;
     for n in &imp.notes {

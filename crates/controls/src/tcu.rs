@@ -9,6 +9,12 @@
 //! * with the clutch open or slipping and the vehicle too slow for the current gear
 //!   (`ω_out·i_g < ω_idle`), go straight to the start gear.
 //!
+//! **Load-dependent shift speeds** (optional, like VECTO's shift polygons): with
+//! `full_load_upshift_rpm` / `full_load_downshift_rpm` given, both thresholds rise linearly
+//! with the engine load `λ = T_engine/T_full-load` from their part-load values at `λ ≤ 0.5` to
+//! the full-load values at `λ = 1`, so a loaded truck on a grade shifts down to where the engine
+//! has power and does not shift up out of it, while at part load it shifts early for economy.
+//!
 //! **Anti-hunting:** the margin check means a shift never lands in the band that would trigger
 //! the opposite shift, and `min_time_between_shifts_s` must pass after each shift.
 //!
@@ -53,6 +59,12 @@ pub struct TcuParams {
     /// Rate at which the engine torque limit rises while the clutch closes, N·m/s.
     #[serde(default = "ramp")]
     pub torque_ramp_nm_per_s: f64,
+    /// Upshift speed at full load, rpm (none: `upshift_rpm` at every load).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub full_load_upshift_rpm: Option<f64>,
+    /// Downshift speed at full load, rpm (none: `downshift_rpm` at every load).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub full_load_downshift_rpm: Option<f64>,
 }
 
 fn ramp() -> f64 {
@@ -81,6 +93,8 @@ enum Phase {
 
 #[derive(Debug, Clone, Copy)]
 struct Ids {
+    engine_torque: SignalId,
+    max_torque: SignalId,
     gear: SignalId,
     out_speed: SignalId,
     in_speed: SignalId,
@@ -98,6 +112,9 @@ pub struct Tcu {
     period: f64,
     up: f64,
     down: f64,
+    /// Full-load thresholds minus part-load ones (0: not load-dependent), rad/s.
+    up_rise: f64,
+    down_rise: f64,
     margin: f64,
     min_gap: f64,
     close_time: f64,
@@ -145,6 +162,32 @@ impl TcuParams {
             0.0,
             false,
         )?;
+        let up1 = self.full_load_upshift_rpm.unwrap_or(self.upshift_rpm);
+        let down1 = self.full_load_downshift_rpm.unwrap_or(self.downshift_rpm);
+        if up1 < self.upshift_rpm || !up1.is_finite() {
+            return Err(CoreError::param(
+                "tcu.full_load_upshift_rpm",
+                up1,
+                format!("at least upshift_rpm = {}", self.upshift_rpm),
+            ));
+        }
+        if down1 < self.downshift_rpm || !down1.is_finite() {
+            return Err(CoreError::param(
+                "tcu.full_load_downshift_rpm",
+                down1,
+                format!("at least downshift_rpm = {}", self.downshift_rpm),
+            ));
+        }
+        if up1 <= down1 + 2.0 * self.hysteresis_rpm {
+            return Err(CoreError::param(
+                "tcu.full_load_upshift_rpm",
+                up1,
+                format!(
+                    "above full_load_downshift_rpm + 2·hysteresis_rpm = {} so shifts cannot hunt",
+                    down1 + 2.0 * self.hysteresis_rpm
+                ),
+            ));
+        }
         if self.start_gear == 0 || self.start_gear > ratios.len() {
             return Err(CoreError::param(
                 "tcu.start_gear",
@@ -156,6 +199,8 @@ impl TcuParams {
             period: crate::period("tcu.rate_hz", self.rate_hz)?,
             up: self.upshift_rpm * RPM_TO_RADPS,
             down: self.downshift_rpm * RPM_TO_RADPS,
+            up_rise: (up1 - self.upshift_rpm) * RPM_TO_RADPS,
+            down_rise: (down1 - self.downshift_rpm) * RPM_TO_RADPS,
             margin: self.hysteresis_rpm * RPM_TO_RADPS,
             min_gap: self.min_time_between_shifts_s,
             close_time: self.clutch_close_time_s,
@@ -189,7 +234,7 @@ const WRITES: &[SignalDecl] = &[
 const NO_LIMIT: f64 = 1.0e9;
 
 impl Tcu {
-    fn decide(&self, gear: usize, w_in: f64, w_out: f64, locked: bool) -> Option<usize> {
+    fn decide(&self, gear: usize, w_in: f64, w_out: f64, locked: bool, load: f64) -> Option<usize> {
         let n = self.ratios.len();
         if gear == 0 {
             return Some(self.start_gear);
@@ -203,10 +248,12 @@ impl Tcu {
         if self.since_shift < self.min_gap {
             return None;
         }
-        if w_in >= self.up && gear < n && w_out * self.ratios[gear] >= self.down + self.margin {
+        let s = ((load - 0.5) * 2.0).clamp(0.0, 1.0);
+        let (up, down) = (self.up + s * self.up_rise, self.down + s * self.down_rise);
+        if w_in >= up && gear < n && w_out * self.ratios[gear] >= down + self.margin {
             return Some(gear + 1);
         }
-        if w_in <= self.down && gear > 1 && w_out * self.ratios[gear - 2] <= self.up - self.margin {
+        if w_in <= down && gear > 1 && w_out * self.ratios[gear - 2] <= up - self.margin {
             return Some(gear - 1);
         }
         None
@@ -221,10 +268,12 @@ impl Controller for Tcu {
         WRITES
     }
     fn connect(&mut self, r: &Registry) -> Result<(), CoreError> {
-        let [gear, out_speed, in_speed, clutch_state, driver_clutch, gear_cmd, clutch_cmd, sync, limit] =
+        let [engine_torque, max_torque, gear, out_speed, in_speed, clutch_state, driver_clutch, gear_cmd, clutch_cmd, sync, limit] =
             crate::ids(
                 r,
                 [
+                    "Engine_Torque_Nm",
+                    "Engine_MaxTorque_Nm",
                     "Gearbox_Gear_1",
                     "Gearbox_OutSpeed_radps",
                     "Gearbox_InSpeed_radps",
@@ -237,6 +286,8 @@ impl Controller for Tcu {
                 ],
             )?;
         self.ids = Some(Ids {
+            engine_torque,
+            max_torque,
             gear,
             out_speed,
             in_speed,
@@ -261,7 +312,13 @@ impl Controller for Tcu {
             (bus.get(id.gear_cmd), driver, 0.0, NO_LIMIT);
         match self.phase {
             Phase::Driving => {
-                if let Some(target) = self.decide(gear, w_in, w_out, locked) {
+                let t_max = bus.get(id.max_torque);
+                let load = if t_max > 0.0 {
+                    bus.get(id.engine_torque) / t_max
+                } else {
+                    0.0
+                };
+                if let Some(target) = self.decide(gear, w_in, w_out, locked, load) {
                     self.phase = Phase::Neutral { target };
                     self.since_shift = 0.0;
                     gear_cmd = target as f64;

@@ -2,11 +2,30 @@
 //! checkout. Provenance of every file: `data/README.md`.
 
 /// (name, description, TOML text) of each preset vehicle.
-pub const PRESETS: &[(&str, &str, &str)] = &[(
-    "city-bus",
-    "conventional 14 t city bus, 6-speed AMT, 300 hp diesel (seed 003 App. C.1)",
-    include_str!("../../../data/presets/city-bus.toml"),
-)];
+/// The three trucks and coach are imported from VECTO's generic vehicles
+/// (`data/vecto-source/generic/`, EUPL) by `drivelab import vecto`; a test re-imports them.
+pub const PRESETS: &[(&str, &str, &str)] = &[
+    (
+        "city-bus",
+        "conventional 14 t city bus, 6-speed AMT, 300 hp diesel (seed 003 App. C.1)",
+        include_str!("../../../data/presets/city-bus.toml"),
+    ),
+    (
+        "long-haul-40t",
+        "VECTO generic 40 t tractor-trailer, 12.7 l, 12-speed AMT, loaded for long_haul (EUPL)",
+        include_str!("../../../data/presets/long-haul-40t.toml"),
+    ),
+    (
+        "delivery-truck-12t",
+        "VECTO generic 12 t rigid truck, 7.7 l, 6-speed, loaded for urban_delivery (EUPL)",
+        include_str!("../../../data/presets/delivery-truck-12t.toml"),
+    ),
+    (
+        "coach-24t",
+        "VECTO generic 24 t coach, 12.7 l, 8-speed AMT, retarder (EUPL)",
+        include_str!("../../../data/presets/coach-24t.toml"),
+    ),
+];
 
 macro_rules! cycles {
     ($( $name:literal => $desc:literal ),* $(,)?) => {

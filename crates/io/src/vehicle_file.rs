@@ -113,9 +113,61 @@ pub fn find_field_line(text: &str, path: &str) -> Option<usize> {
     None
 }
 
-/// Writes vehicle parameters as TOML text (used for round trips and new vehicle files).
+/// Writes vehicle parameters as TOML text (used for round trips and new vehicle files): one
+/// `[table]` per component, curves as inline arrays, maps one row per line. Reading it back
+/// gives the same parameters bit for bit (floats are written in their shortest exact form).
 pub fn to_toml(p: &VehicleParams) -> Result<String, IoError> {
-    toml::to_string(p).map_err(|e| IoError::content("vehicle", e.to_string()))
+    let value = toml::Table::try_from(p).map_err(|e| IoError::content("vehicle", e.to_string()))?;
+    let mut out = String::new();
+    emit_table(&value, "", &mut out);
+    Ok(out)
+}
+
+fn emit_table(t: &toml::Table, path: &str, out: &mut String) {
+    for (k, v) in t {
+        if !v.is_table() {
+            out.push_str(&format!("{} = {}\n", toml_key(k), toml_value(v)));
+        }
+    }
+    for (k, v) in t {
+        if let toml::Value::Table(sub) = v {
+            let p = if path.is_empty() {
+                toml_key(k)
+            } else {
+                format!("{path}.{}", toml_key(k))
+            };
+            // A table of tables only (named maps) needs no header of its own.
+            if sub.values().any(|v| !v.is_table()) || sub.is_empty() {
+                out.push_str(&format!("\n[{p}]\n"));
+            }
+            emit_table(sub, &p, out);
+        }
+    }
+}
+
+fn toml_key(k: &str) -> String {
+    let bare = !k.is_empty()
+        && k.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if bare {
+        k.to_string()
+    } else {
+        toml::Value::String(k.to_string()).to_string()
+    }
+}
+
+fn toml_value(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Array(rows) if !rows.is_empty() && rows.iter().all(|r| r.is_array()) => {
+            let mut s = String::from("[\n");
+            for r in rows {
+                s.push_str(&format!("  {},\n", r));
+            }
+            s.push(']');
+            s
+        }
+        _ => v.to_string(),
+    }
 }
 
 #[cfg(test)]

@@ -44,7 +44,7 @@ impl LossMapParams {
             for (j, v) in row.iter().enumerate() {
                 if !(v.is_finite() && *v >= 0.0) {
                     return Err(CoreError::param(
-                        &format!("{what}.loss_nm[{i}][{j}]"),
+                        format!("{what}.loss_nm[{i}][{j}]"),
                         v,
                         "a finite torque loss ≥ 0",
                     ));

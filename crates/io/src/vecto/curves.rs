@@ -18,6 +18,7 @@ use drivelab_models::chassis::CdaSpeedFactor;
 use drivelab_models::loss_map::LossMapParams;
 use drivelab_models::retarder::RetarderCurve;
 
+use super::scatter::{axis, Scatter};
 use super::table::{self, check_increasing, Col, KMH, NM, NONE, RPM, SECONDS};
 use crate::error::IoError;
 
@@ -142,8 +143,10 @@ pub fn read_vmap(text: &str, source: &str) -> Result<FuelMapPoints, IoError> {
     })
 }
 
-/// Reads a `.vtlm` (a full grid of input speed × input torque, rows in any order).
-pub fn read_vtlm(text: &str, source: &str) -> Result<LossMapParams, IoError> {
+/// Reads a `.vtlm`: input speed × input torque → torque loss. A full grid (rows in any order)
+/// is taken as it is; an incomplete one is triangulated and resampled onto its own speeds ×
+/// torques ([`super::scatter`]), as VECTO interpolates it, and the returned note says so.
+pub fn read_vtlm(text: &str, source: &str) -> Result<(LossMapParams, Option<String>), IoError> {
     let cols = [
         Col {
             name: "input speed",
@@ -165,35 +168,62 @@ pub fn read_vtlm(text: &str, source: &str) -> Result<LossMapParams, IoError> {
         },
     ];
     let t = table::read(text, source, &cols)?;
-    grid(&t, source, "input speed", "input torque")
-        .map(|(xs, ys, zs)| LossMapParams {
+    if let Some(i) = t.col(2).iter().position(|v| *v < 0.0) {
+        return Err(IoError::content(
+            format!("{source}:{}", t.lines[i]),
+            format!("torque loss {} N·m; expected ≥ 0", t.col(2)[i]),
+        ));
+    }
+    let (xs, ys, zs, note) = match grid(&t, source, "input speed", "input torque")? {
+        Ok((xs, ys, zs)) => (xs, ys, zs, None),
+        Err(gap) => {
+            let s = Scatter::new(
+                t.col(0),
+                t.col(1),
+                t.col(2),
+                &t.lines,
+                source,
+                ["rpm", "N·m"],
+            )?;
+            let xs = axis(t.col(0), 0.0);
+            let ys = axis(t.col(1), 0.0);
+            let (zs, outside) = s.resample(&xs, &ys, source)?;
+            let name = std::path::Path::new(source)
+                .file_name()
+                .and_then(|f| f.to_str())
+                .unwrap_or(source);
+            let note = format!(
+                "loss map {name}: not a full grid ({gap}); triangulated and resampled onto {} speeds × {} torques{}",
+                xs.len(),
+                ys.len(),
+                if outside > 0 {
+                    format!(", {outside} nodes outside the declared points continued along torque")
+                } else {
+                    String::new()
+                }
+            );
+            (xs, ys, zs, Some(note))
+        }
+    };
+    Ok((
+        LossMapParams {
             input_speed_rpm: xs,
             input_torque_nm: ys,
             loss_nm: zs,
-        })
-        .and_then(|m| {
-            for (i, row) in m.loss_nm.iter().enumerate() {
-                if let Some(j) = row.iter().position(|v| *v < 0.0) {
-                    return Err(IoError::content(
-                        source,
-                        format!(
-                            "torque loss {} N·m at {} rpm, {} N·m; expected ≥ 0",
-                            row[j], m.input_speed_rpm[i], m.input_torque_nm[j]
-                        ),
-                    ));
-                }
-            }
-            Ok(m)
-        })
+        },
+        note,
+    ))
 }
 
 /// Builds a rectilinear grid from `(x, y, z)` rows; every combination must appear exactly once.
+/// An incomplete grid gives `Ok(Err(description of the first gap))`.
+#[allow(clippy::type_complexity)]
 fn grid(
     t: &table::VTable,
     source: &str,
     xname: &str,
     yname: &str,
-) -> Result<(Vec<f64>, Vec<f64>, Vec<Vec<f64>>), IoError> {
+) -> Result<Result<(Vec<f64>, Vec<f64>, Vec<Vec<f64>>), String>, IoError> {
     let key = |v: f64| v.to_bits();
     let xs: Vec<f64> = sorted_unique(t.col(0));
     let ys: Vec<f64> = sorted_unique(t.col(1));
@@ -213,16 +243,13 @@ fn grid(
     }
     for (i, row) in zs.iter().enumerate() {
         if let Some(j) = row.iter().position(|z| z.is_nan()) {
-            return Err(IoError::content(
-                source,
-                format!(
-                    "the map is not a full grid: no row for {xname} {} and {yname} {} (every {xname} needs a value at every {yname})",
-                    xs[i], ys[j]
-                ),
-            ));
+            return Ok(Err(format!(
+                "no row for {xname} {} and {yname} {}",
+                xs[i], ys[j]
+            )));
         }
     }
-    Ok((xs, ys, zs))
+    Ok(Ok((xs, ys, zs)))
 }
 
 fn sorted_unique(v: &[f64]) -> Vec<f64> {
@@ -404,17 +431,24 @@ mod tests {
     }
 
     #[test]
-    fn loss_map_grid_must_be_complete() {
+    fn loss_maps_full_grid_or_triangulated() {
         let ok = "Input Speed [rpm],Input Torque [Nm],Torque Loss [Nm]\n0,0,1\n0,100,2\n1000,100,4\n1000,0,3\n";
-        let m = read_vtlm(ok, "g.vtlm").unwrap();
+        let (m, note) = read_vtlm(ok, "g.vtlm").unwrap();
         assert_eq!(m.loss_nm, vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
-        let e = read_vtlm(&ok.replace("1000,0,3\n", ""), "g.vtlm")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("not a full grid") && e.contains("1000"), "{e}");
+        assert!(note.is_none());
         let e = read_vtlm(&ok.replace("1000,0,3", "1000,100,3"), "g.vtlm")
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("g.vtlm:5:") && e.contains("twice"), "{e}");
+        // A gap in the grid is interpolated on the triangles and reported. The points lie on
+        // the plane z = 1 + x/500 + y/100, so the gap at (1000, 100) must come out as 4.
+        let gappy = "Input Speed [rpm],Input Torque [Nm],Torque Loss [Nm]\n0,0,1\n0,100,2\n0,200,3\n1000,0,3\n1000,200,5\n500,100,3\n";
+        let (m, note) = read_vtlm(gappy, "g.vtlm").unwrap();
+        assert!(note.unwrap().contains("not a full grid"));
+        assert!((m.loss_nm[2][1] - 4.0).abs() < 1e-9, "{:?}", m.loss_nm);
+        let e = read_vtlm(&ok.replace(",2\n", ",-2\n"), "g.vtlm")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("g.vtlm:3:") && e.contains("≥ 0"), "{e}");
     }
 }

@@ -32,8 +32,10 @@
 //!
 //! # Chosen by drivelab (`[dl]` in the notes)
 //! Clutch capacity 1.5 × peak engine torque; service brakes for 0.8 g at gross mass; shift
-//! speeds from the full-load curve (upshift at the end of the torque plateau, downshift at
-//! 80 % of peak torque, never below idle + 300 rpm); start gear by VECTO's own rule (the
+//! speeds from the shift polygon where one is given, else from the full-load curve (at part
+//! load upshift at the end of the torque plateau and downshift at 80 % of peak torque, never
+//! below idle + 300 rpm; at full load upshift at peak power and downshift where 90 % of it is
+//! reached, but low enough that an upshift across the widest ratio step lands above it); start gear by VECTO's own rule (the
 //! highest gear that reaches idle speed at `StartSpeed` and keeps `StartTqReserve` at
 //! `StartAcc`); auxiliaries as a constant power (VECTO's technology tables are not part of the
 //! public data set); controller gains from the city bus, the idle governor scaled with the
@@ -72,6 +74,8 @@ pub struct ImportOptions {
     pub mission: Option<String>,
     /// Payload, kg (replaces the reference payload).
     pub payload_kg: Option<f64>,
+    /// Vehicle name [default: the job file's name].
+    pub name: Option<String>,
 }
 
 /// An imported vehicle and what the import did.
@@ -210,7 +214,8 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
         if let Some(f) = g.loss_map.as_deref().and_then(|n| file_ref(gbx_dir, n)) {
             let key = slug(f.file_stem().and_then(|s| s.to_str()).unwrap_or("map"));
             if !maps.contains_key(&key) {
-                let m = curves::read_vtlm(&json::read_text(&f)?, &f.display().to_string())?;
+                let (m, note) = curves::read_vtlm(&json::read_text(&f)?, &f.display().to_string())?;
+                notes.extend(note);
                 maps.insert(key.clone(), m);
             }
             return Ok(Ok(key));
@@ -468,7 +473,9 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
     };
 
     // Controllers and the parts VECTO does not declare.
-    let (up, down) = shift_speeds(&fld, eng.idling_speed, polygon.as_ref(), t_max);
+    let max_step = ratios.windows(2).map(|w| w[0] / w[1]).fold(1.0, f64::max);
+    let (up, down, up_fl, down_fl) =
+        shift_speeds(&fld, eng.idling_speed, polygon.as_ref(), t_max, max_step);
     let start_gear = start_gear(
         &ratios,
         gbx.gears[0].ratio,
@@ -480,8 +487,12 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
         &gbx,
     );
     notes.push(format!(
-        "shift speeds: up {up} rpm, down {down} rpm ({}), start gear {start_gear} (VECTO's start rule) [dl]",
-        if polygon.is_some() { "the shift polygon's at half peak torque" } else { "from the full-load curve" }
+        "shift speeds: up {up} / {up_fl} rpm, down {down} / {down_fl} rpm at part / full load ({}), start gear {start_gear} (VECTO's start rule) [dl]",
+        if polygon.is_some() {
+            "the shift polygon's at half and at full peak torque"
+        } else {
+            "part load: end of the torque plateau and 80 % of peak torque; full load: peak power and 90 % of it"
+        }
     ));
     let aux_w = aux_power(&mission);
     notes.push(format!(
@@ -495,12 +506,14 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
         .map(|(f, d)| f - d)
         .fold(0.0, f64::max)
         .ceil();
-    let name = slug(
-        job_path
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .unwrap_or("vecto"),
-    );
+    let name = opt.name.clone().unwrap_or_else(|| {
+        slug(
+            job_path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("vecto"),
+        )
+    });
     let params = VehicleParams {
         name,
         description: format!(
@@ -605,6 +618,8 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             clutch_close_time_s: 0.2,
             start_gear,
             torque_ramp_nm_per_s: 10_000.0,
+            full_load_upshift_rpm: Some(up_fl),
+            full_load_downshift_rpm: Some(down_fl),
         },
     };
     params.validate().map_err(|e| {
@@ -625,7 +640,7 @@ impl Imported {
     /// choice, then the parameters (reading it back gives the same parameters, bit for bit).
     pub fn to_toml(&self, source: &str) -> Result<String, IoError> {
         let mut out = format!(
-            "# drivelab vehicle imported from VECTO input data: {source}\n# `drivelab import vecto` wrote this file; VECTO data are (c) European Union, EUPL\n# (licence beside the source files). Units are in the key names. What the import did:\n"
+            "# drivelab vehicle imported from VECTO input data: {source}\n# `drivelab import vecto` wrote this file. VECTO data are (c) European Union, licensed under the\n# EUPL (the licence text is beside the source files). Units are in the key names.\n# What the import did ([dl]: drivelab's choice where VECTO declares nothing):\n"
         );
         for n in &self.notes {
             out.push_str("#   ");
@@ -677,43 +692,60 @@ fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     ys[i - 1] + f * (ys[i] - ys[i - 1])
 }
 
-/// Upshift and downshift engine speeds, rpm.
+/// Upshift and downshift engine speeds at part and at full load, rpm:
+/// `(up, down, up_full_load, down_full_load)`.
 fn shift_speeds(
     fld: &FullLoad,
     idle: f64,
     polygon: Option<&curves::ShiftPolygon>,
     t_max: f64,
-) -> (f64, f64) {
-    let (up, down) = match polygon {
+    max_step: f64,
+) -> (f64, f64, f64, f64) {
+    let (up, down, up1, down1) = match polygon {
         Some(p) => (
             interp(&p.torque_nm, &p.up_rpm, 0.5 * t_max),
             interp(&p.torque_nm, &p.down_rpm, 0.5 * t_max),
+            interp(&p.torque_nm, &p.up_rpm, t_max),
+            interp(&p.torque_nm, &p.down_rpm, t_max),
         ),
         None => {
-            let plateau_end = fld
-                .speed_rpm
+            let (ns, ts) = (&fld.speed_rpm, &fld.full_load_nm);
+            let plateau_end = ns
                 .iter()
-                .zip(&fld.full_load_nm)
+                .zip(ts)
                 .filter(|(_, t)| **t >= 0.98 * t_max)
                 .map(|(n, _)| *n)
                 .fold(idle, f64::max);
-            // Lowest speed with 80 % of peak torque, by the curve's segments.
-            let mut n80 = idle;
-            for w in 0..fld.speed_rpm.len().saturating_sub(1) {
-                let (n0, n1) = (fld.speed_rpm[w], fld.speed_rpm[w + 1]);
-                let (t0, t1) = (fld.full_load_nm[w], fld.full_load_nm[w + 1]);
-                let target = 0.8 * t_max;
-                if t0 < target && t1 >= target {
-                    n80 = n0 + (n1 - n0) * (target - t0) / (t1 - t0);
-                    break;
+            // First speed where a quantity reaches `target`, by the curve's segments.
+            let first_reach = |q: &dyn Fn(usize) -> f64, target: f64| {
+                for w in 0..ns.len().saturating_sub(1) {
+                    let (q0, q1) = (q(w), q(w + 1));
+                    if q0 < target && q1 >= target {
+                        return ns[w] + (ns[w + 1] - ns[w]) * (target - q0) / (q1 - q0);
+                    }
+                }
+                idle
+            };
+            let n80 = first_reach(&|i| ts[i], 0.8 * t_max);
+            let power = |i: usize| ts[i] * ns[i];
+            let (mut i_max, mut p_max) = (0, 0.0);
+            for i in 0..ns.len() {
+                if power(i) > p_max {
+                    (i_max, p_max) = (i, power(i));
                 }
             }
-            (plateau_end, n80)
+            let n90 = first_reach(&power, 0.9 * p_max);
+            (plateau_end, n80, ns[i_max], n90)
         }
     };
     let down = down.max(idle + 300.0).round();
     let up = up.max(down + 300.0).round();
-    (up, down)
+    let up1 = up1.max(up).round();
+    // An upshift at full load must land above the full-load downshift speed (with the shift
+    // controller's 100 rpm margin) even across the widest ratio step.
+    let down1 = down1.min(up1 / max_step - 100.0).max(down).round();
+    let up1 = up1.max(down1 + 300.0);
+    (up, down, up1, down1)
 }
 
 /// VECTO's start-gear rule: the highest gear in which the engine reaches idle speed at the

@@ -16,5 +16,6 @@ pub mod cycle;
 pub mod fuel_map;
 pub mod import;
 pub mod json;
+pub mod scatter;
 pub mod segment;
 pub mod table;

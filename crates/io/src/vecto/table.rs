@@ -80,6 +80,11 @@ pub fn split_header(cell: &str) -> (String, Option<String>) {
     } else {
         (c.to_string(), None)
     };
+    // A parenthesis explains the name (`cdx_rel (v_veh)`): not part of it.
+    let name = match name.find('(') {
+        Some(i) if i > 0 => name[..i].to_string(),
+        _ => name,
+    };
     let name = name
         .trim()
         .trim_start_matches('<')

@@ -1,0 +1,236 @@
+//! VECTO input data: the generic vehicles read, import and re-import exactly; malformed copies
+//! are refused with the file and line.
+
+use std::path::{Path, PathBuf};
+
+use drivelab_io::vecto::curves;
+use drivelab_io::vecto::import::{import_job, ImportOptions};
+use drivelab_io::vehicle_file::{parse_vehicle, to_toml};
+use drivelab_io::{embedded, IoError};
+
+fn generic(dir: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data/vecto-source/generic")
+        .join(dir)
+}
+
+const TRUCKS: &[(&str, &str, &str, &str)] = &[
+    (
+        "40t Long Haul Truck",
+        "40t_Long_Haul_Truck.vecto",
+        "long_haul",
+        "long-haul-40t",
+    ),
+    (
+        "12t Delivery Truck",
+        "12t Delivery Truck.vecto",
+        "urban_delivery",
+        "delivery-truck-12t",
+    ),
+    ("24t Coach", "24t Coach.vecto", "coach", "coach-24t"),
+];
+
+fn opts(mission: &str, name: &str) -> ImportOptions {
+    ImportOptions {
+        mission: Some(mission.into()),
+        payload_kg: None,
+        name: Some(name.into()),
+    }
+}
+
+/// The embedded presets are what importing their VECTO sources gives today, bit for bit,
+/// and the vehicle file written by the import reads back to the same parameters.
+#[test]
+fn presets_are_the_imports_of_their_sources() {
+    for (dir, job, mission, preset) in TRUCKS {
+        let imp = import_job(&generic(dir).join(job), &opts(mission, preset)).unwrap();
+        let text = embedded::preset(preset).unwrap();
+        let embedded = parse_vehicle(text, preset).unwrap();
+        assert_eq!(
+            embedded, imp.params,
+            "{preset}: regenerate with `drivelab import vecto` (see data/README.md)"
+        );
+        let again = parse_vehicle(&to_toml(&imp.params).unwrap(), "again").unwrap();
+        assert_eq!(again, imp.params, "{preset}: TOML round trip");
+    }
+}
+
+/// Declaration-mode loading: 40 t long haul = 7100 kg tractor + 7500 kg trailer + 19 300 kg
+/// reference payload (VECTO's segment table, class 5); a payload given replaces it.
+#[test]
+fn declaration_loading_follows_the_segment_table() {
+    let job = generic("40t Long Haul Truck").join("40t_Long_Haul_Truck.vecto");
+    let p = import_job(&job, &opts("long_haul", "t")).unwrap().params;
+    assert_eq!(
+        (p.chassis.mass_kg, p.chassis.payload_kg),
+        (14600.0, 19300.0)
+    );
+    let r = import_job(&job, &opts("regional_delivery", "t"))
+        .unwrap()
+        .params;
+    assert_eq!(r.chassis.payload_kg, 12900.0);
+    let mut o = opts("long_haul", "t");
+    o.payload_kg = Some(4150.0);
+    assert_eq!(
+        import_job(&job, &o).unwrap().params.chassis.payload_kg,
+        4150.0
+    );
+    // Units at the boundary: rdyn 488.2675 mm, 2 + 4 tyres of 14.9 kg m2 plus 3 trailer axles.
+    assert!((p.wheels.radius_m - 0.4882675).abs() < 1e-12);
+    assert!((p.wheels.inertia_kgm2 - 14.9 * (2.0 + 4.0 + 6.0)).abs() < 1e-9);
+    // Drag is VECTO's negative motoring torque, friction drivelab's positive one.
+    assert_eq!(p.engine.friction.torque_nm[0], 149.0);
+    // The loaded truck's rolling resistance lies between its tyres' ISO values.
+    assert!((0.0055..0.0065).contains(&p.chassis.rolling_coeff));
+    let e = import_job(&job, &opts("citybus_urban", "t"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("does not drive"), "{e}");
+}
+
+/// Every declared fuel-map point is a grid node of the 40 t engine's map and keeps its value.
+#[test]
+fn gridded_fuel_map_keeps_the_declared_points() {
+    let dir = generic("40t Long Haul Truck");
+    let text = std::fs::read(dir.join("40t_Long_Haul_Truck.vmap")).unwrap();
+    let pts = curves::read_vmap(&drivelab_io::vecto::table::decode(&text), "vmap").unwrap();
+    let p = import_job(
+        &dir.join("40t_Long_Haul_Truck.vecto"),
+        &opts("long_haul", "t"),
+    )
+    .unwrap()
+    .params;
+    let m = &p.engine.fuel_map;
+    for k in 0..pts.speed_rpm.len() {
+        let i = m
+            .speed_rpm
+            .iter()
+            .position(|n| (n - pts.speed_rpm[k]).abs() <= 1.0)
+            .unwrap();
+        let j = m
+            .torque_nm
+            .iter()
+            .position(|t| *t == pts.torque_nm[k])
+            .unwrap();
+        assert!(
+            (m.fuel_g_per_h[i][j] - pts.fuel_g_per_h[k]).abs() < 1e-6,
+            "point {k}: {} vs {}",
+            m.fuel_g_per_h[i][j],
+            pts.fuel_g_per_h[k]
+        );
+    }
+}
+
+/// Copies a generic vehicle to a temporary folder, applying `edit` to one of its files.
+fn broken_copy(dir: &str, file: &str, edit: impl Fn(&str) -> String) -> tempfile::TempDir {
+    let tmp = tempfile::tempdir().unwrap();
+    for e in std::fs::read_dir(generic(dir)).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), tmp.path().join(e.file_name())).unwrap();
+    }
+    let p = tmp.path().join(file);
+    let text = drivelab_io::vecto::table::decode(&std::fs::read(&p).unwrap());
+    std::fs::write(&p, edit(&text)).unwrap();
+    tmp
+}
+
+fn import_broken(dir: &str, job: &str, file: &str, edit: impl Fn(&str) -> String) -> String {
+    let tmp = broken_copy(dir, file, edit);
+    let e: IoError = import_job(&tmp.path().join(job), &opts("long_haul", "t")).unwrap_err();
+    e.to_string()
+}
+
+#[test]
+fn malformed_copies_are_refused_with_file_and_line() {
+    let (d, j) = ("40t Long Haul Truck", "40t_Long_Haul_Truck.vecto");
+    // Missing column.
+    let e = import_broken(d, j, "40t_Long_Haul_Truck.vfld", |t| {
+        t.lines()
+            .map(|l| l.rsplit_once(',').map(|(a, _)| a).unwrap_or(l).to_string())
+            .map(|l| l.rsplit_once(',').map(|(a, _)| a.to_string()).unwrap_or(l))
+            .collect::<Vec<_>>()
+            .join("\n")
+    });
+    assert!(
+        e.contains("40t_Long_Haul_Truck.vfld:1:") && e.contains("drag torque"),
+        "{e}"
+    );
+    // Wrong units header.
+    let e = import_broken(d, j, "40t_Long_Haul_Truck.vmap", |t| {
+        t.replacen("torque [Nm]", "torque [kNm]", 1)
+    });
+    assert!(
+        e.contains("40t_Long_Haul_Truck.vmap:1:") && e.contains("kNm"),
+        "{e}"
+    );
+    // Unsorted axis.
+    let e = import_broken(d, j, "40t_Long_Haul_Truck.vfld", |t| {
+        t.replacen("1200,2300,-179", "900,2300,-179", 1)
+    });
+    assert!(
+        e.contains("40t_Long_Haul_Truck.vfld:6:") && e.contains("must increase"),
+        "{e}"
+    );
+    // A fuel map that does not reach the full-load curve (its top torque line removed).
+    let e = import_broken(d, j, "40t_Long_Haul_Truck.vmap", |t| {
+        t.lines()
+            .filter(|l| !l.starts_with("1200,2300") && !l.starts_with("1000,2300"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    });
+    assert!(
+        e.contains("40t_Long_Haul_Truck.vmap") && e.contains("does not cover the full-load"),
+        "{e}"
+    );
+    // A non-number in a loss map, and broken JSON.
+    let e = import_broken(d, j, "Axle.vtlm", |t| {
+        t.replacen("0,-4000,100", "0,-4000,x", 1)
+    });
+    assert!(e.contains("Axle.vtlm:3:") && e.contains("`x`"), "{e}");
+    let e = import_broken(d, j, "40t_Long_Haul_Truck.veng", |t| {
+        t.replacen("\"IdlingSpeed\": 560.0", "\"IdlingSpeed\": \"low\"", 1)
+    });
+    assert!(
+        e.contains("40t_Long_Haul_Truck.veng:") && e.contains("invalid type"),
+        "{e}"
+    );
+    // A component file that is not there.
+    let e = import_broken(d, j, "40t_Long_Haul_Truck.vgbx", |t| {
+        t.replacen("Axle.vtlm", "Nowhere.vtlm", 1)
+    });
+    assert!(e.contains("Nowhere.vtlm"), "{e}");
+}
+
+/// Torque-converter gearboxes are read (the converter file too), and the import says why it
+/// stops rather than drive a different gearbox.
+#[test]
+fn automatic_gearbox_is_refused_with_the_reason() {
+    let tmp = broken_copy("40t Long Haul Truck", "40t_Long_Haul_Truck.vgbx", |t| {
+        t.replacen("\"GearboxType\": \"AMT\"", "\"GearboxType\": \"AT\"", 1)
+            .replacen("\"Enabled\": false", "\"Enabled\": true", 1)
+            .replacen("\"File\": \"<NOFILE>\"", "\"File\": \"DefaultTC.vtcc\"", 1)
+    });
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/vecto-source/DefaultTC.vtcc");
+    std::fs::copy(&src, tmp.path().join("DefaultTC.vtcc")).unwrap();
+    let job = tmp.path().join("40t_Long_Haul_Truck.vecto");
+    let e = import_job(&job, &opts("long_haul", "t"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("torque converter") && e.contains("vgbx"), "{e}");
+    // A broken converter file is reported first, with its line.
+    std::fs::write(
+        tmp.path().join("DefaultTC.vtcc"),
+        "nue,mue,MP1000\n1,1,0\n0.9,1,5\n",
+    )
+    .unwrap();
+    let e = import_job(&job, &opts("long_haul", "t"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("DefaultTC.vtcc:3:"), "{e}");
+    let tc = curves::read_vtcc(
+        &drivelab_io::vecto::table::decode(&std::fs::read(&src).unwrap()),
+        "DefaultTC.vtcc",
+    )
+    .unwrap();
+    assert_eq!(tc.speed_ratio[0], 1.0);
+}
