@@ -11,6 +11,7 @@
 
 pub mod energy;
 pub mod metrics;
+pub mod vecto_table;
 
 pub use drivelab_core::trace::Trace;
 pub use energy::{energy_audit, EnergyAudit};

@@ -534,10 +534,18 @@ fn run(a: &RunArgs) -> Res {
     }
     results::write_trace_csv(&out.join("timeseries.csv"), &result.trace)?;
     results::write_json(&out.join("summary.json"), &json)?;
+    let vsum = drivelab_analysis::vecto_table::vecto_table_csv(&summary);
+    results::write_atomic(&out.join("vecto_summary.csv"), |w| w.write_all(vsum.as_bytes()))?;
     let toml = vehicle_file::to_toml(&params)?;
     results::write_atomic(&out.join("vehicle.toml"), |w| w.write_all(toml.as_bytes()))?;
     if !a.quiet {
         print_summary(&summary);
+        if a.mission.is_some() && a.scenario == "drive-cycle" {
+            println!("VECTO-style result (vecto_summary.csv):");
+            for (k, v) in drivelab_analysis::vecto_table::vecto_table(&summary) {
+                println!("  {k:<22} {v:>12.3}");
+            }
+        }
         if let Some(o) = &outcome {
             for (name, section) in
                 std::iter::once((o.name, &o.section)).chain(o.also.iter().map(|(n, v)| (*n, v)))
@@ -553,7 +561,7 @@ fn run(a: &RunArgs) -> Res {
             _ => a.record_hz,
         };
         println!(
-            "results: {}/summary.json, timeseries.csv, vehicle.toml ({} signals at {hz} Hz)",
+            "results: {}/summary.json, vecto_summary.csv, timeseries.csv, vehicle.toml ({} signals at {hz} Hz)",
             out.display(),
             result.trace.names.len()
         );
@@ -707,8 +715,8 @@ fn print_summary(s: &Summary) {
         (
             "  driveline losses",
             format!(
-                "{:.3} kWh (clutch {:.3}, gearbox {:.3}, axle {:.3})",
-                e.driveline_losses, e.clutch, e.gearbox, e.final_drive
+                "{:.3} kWh (clutch {:.3}, gearbox {:.3}, axle {:.3}, retarder {:.3})",
+                e.driveline_losses, e.clutch, e.gearbox, e.final_drive, e.retarder
             ),
         ),
         ("  brakes", format!("{:.3} kWh", e.brakes)),
