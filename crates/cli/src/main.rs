@@ -535,7 +535,9 @@ fn run(a: &RunArgs) -> Res {
     results::write_trace_csv(&out.join("timeseries.csv"), &result.trace)?;
     results::write_json(&out.join("summary.json"), &json)?;
     let vsum = drivelab_analysis::vecto_table::vecto_table_csv(&summary);
-    results::write_atomic(&out.join("vecto_summary.csv"), |w| w.write_all(vsum.as_bytes()))?;
+    results::write_atomic(&out.join("vecto_summary.csv"), |w| {
+        w.write_all(vsum.as_bytes())
+    })?;
     let toml = vehicle_file::to_toml(&params)?;
     results::write_atomic(&out.join("vehicle.toml"), |w| w.write_all(toml.as_bytes()))?;
     if !a.quiet {

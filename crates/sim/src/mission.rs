@@ -16,6 +16,10 @@
 //!   backwards over the whole mission (0 at stop rows). So each step is O(1), however far the
 //!   next stop is.
 //!
+//! The reference is a driver's view of the road: it is updated at the driver's rate (every
+//! [`Simulation`](crate::simulation) target period, 10 ms), the grade every step
+//! ([`MissionState::grade`]). Per row, `v_env,j²` and `2·d(v_env,j)` are tabulated once.
+//!
 //! A stop is served when the vehicle stands (below 0.1 m/s) within 3 m of it or past it; the
 //! reference is then held at 0 for `stop_s`, and the envelope of that stop is released. The
 //! mission ends when the vehicle passes the last row with every stop served; a time limit
@@ -178,6 +182,8 @@ pub struct MissionState {
     limits: AccelLimits,
     /// Braking envelope per row (0 at stops).
     envelope: Vec<f64>,
+    /// Per row: `(v_env², 2·d(v_env))`.
+    reach_terms: Vec<(f64, f64)>,
     row: usize,
     /// Rows before this one are stops already served (or not stops).
     next_stop: Option<usize>,
@@ -210,10 +216,15 @@ impl MissionState {
             env[j] = own.min(reach);
         }
         let next_stop = (0..n).find(|&i| mission.stop_s[i] > 0.0);
+        let reach_terms = env
+            .iter()
+            .map(|&e| (e * e, 2.0 * limits.decel.eval(e)))
+            .collect();
         Self {
             mission,
             limits,
             envelope: env,
+            reach_terms,
             row: 0,
             next_stop,
             dwell_left: 0.0,
@@ -234,6 +245,19 @@ impl MissionState {
     /// Stops served so far.
     pub fn stops_served(&self) -> usize {
         self.stops_served
+    }
+
+    /// The road grade at distance `s` from the start, %, advancing the row (cheap: for every
+    /// model step between reference updates).
+    #[inline]
+    pub fn grade(&mut self, s: f64) -> f64 {
+        let m = &self.mission;
+        let s = s + m.distance[0];
+        let n = m.distance.len();
+        while self.row + 1 < n && s >= m.distance[self.row + 1] {
+            self.row += 1;
+        }
+        m.grade_pct[self.row]
     }
 
     /// Advances the reference over a step `h` for a vehicle at distance `s` (from the start)
@@ -278,8 +302,8 @@ impl MissionState {
         }
         if j < n {
             let ds = (m.distance[j] - s).max(0.0);
-            let d = self.limits.decel.eval(self.envelope[j]);
-            let reach = (self.envelope[j] * self.envelope[j] + 2.0 * d * ds).sqrt();
+            let (e2, two_d) = self.reach_terms[j];
+            let reach = (e2 + two_d * ds).sqrt();
             // A stop row just ahead that is already served no longer constrains.
             let served = self.next_stop.is_none_or(|k| k > j) && m.stop_s[j] > 0.0;
             if !served {

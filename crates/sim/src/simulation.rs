@@ -81,7 +81,11 @@ pub struct Snapshot {
     vehicle: Vehicle,
     targets: Targets,
     step: u64,
+    held: (u64, f64, f64),
 }
+
+/// Period of a mission's reference update (the driver's view of the road), s.
+pub const TARGET_PERIOD_S: f64 = 0.01;
 
 /// A vehicle on a cycle.
 #[derive(Debug, Clone)]
@@ -95,6 +99,11 @@ pub struct Simulation {
     total_steps: u64,
     h: f64,
     preview: f64,
+    /// A mission's reference is updated every this many steps (the driver's 10 ms).
+    target_every: u64,
+    /// Step of the next reference update, and the reference speed and acceleration held
+    /// until then.
+    held: (u64, f64, f64),
     recorder: Recorder,
 }
 
@@ -225,6 +234,8 @@ impl Simulation {
             total_steps,
             h: cfg.step_s,
             preview: cfg.preview_s,
+            target_every: ((TARGET_PERIOD_S / cfg.step_s).round() as u64).max(1),
+            held: (0, 0.0, 0.0),
             recorder,
         };
         sim.write_targets();
@@ -310,7 +321,13 @@ impl Simulation {
                     self.vehicle.bus.get(pid.distance),
                     self.vehicle.bus.get(pid.speed),
                 );
-                m.step(s, speed, self.h)
+                if self.step >= self.held.0 {
+                    let (v, a, g) = m.step(s, speed, self.h * self.target_every as f64);
+                    self.held = (self.step + self.target_every, v, a);
+                    (v, a, g)
+                } else {
+                    (self.held.1, self.held.2, m.grade(s))
+                }
             }
         };
         let bus = &mut self.vehicle.bus;
@@ -380,6 +397,7 @@ impl Simulation {
             vehicle: self.vehicle.clone(),
             targets: self.targets.clone(),
             step: self.step,
+            held: self.held,
         }
     }
 
@@ -388,6 +406,7 @@ impl Simulation {
         self.vehicle = s.vehicle.clone();
         self.targets = s.targets.clone();
         self.step = s.step;
+        self.held = s.held;
         let t = self.time();
         self.recorder.truncate_after(t, s.step);
     }

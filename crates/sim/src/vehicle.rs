@@ -14,7 +14,8 @@
 //! the axle (VECTO `.vtlm`, evaluated at the start-of-step input speed and the torque the stage
 //! carried on the previous step) and a secondary retarder's idle loss and braking, each referred
 //! to the wheel body through its ratio (`T_wheel = T_loss·i` for a loss at a shaft turning `i`
-//! times faster); a primary retarder drags body 1. Applied as ground friction they never drive
+//! times faster); a primary retarder drags body 1. These maps are quasi-static bench data:
+//! they are evaluated at 100 Hz (and at once on a gear change) and held in between. Applied as ground friction they never drive
 //! the vehicle, and their work is split from the other ground friction by capacity share, so
 //! the audit still closes exactly.
 //! Rotating masses reach the vehicle through the solver's reflected inertias. A gear engages
@@ -104,6 +105,25 @@ impl VehicleParams {
     }
 }
 
+/// Loss maps and the retarder's curves are quasi-static bench data: they are evaluated at
+/// 100 Hz (every `every` steps, and at once when the gear changes) and held in between.
+#[derive(Debug, Clone, Copy, Default)]
+struct DragHold {
+    every: u32,
+    left: u32,
+    gear: usize,
+    /// Gear's loss at its input, N·m.
+    gb_stage_loss: f64,
+    /// Axle loss at the wheels, N·m.
+    axle_drag: f64,
+    /// Retarder idle loss and braking capacity on its shaft, N·m.
+    ret_loss: f64,
+    ret_capacity: f64,
+}
+
+/// Rate of the loss-map evaluation, Hz.
+const DRAG_RATE_HZ: f64 = 100.0;
+
 /// Ids of the scenario's signals.
 #[derive(Debug, Clone, Copy)]
 pub struct ScenarioIds {
@@ -169,6 +189,8 @@ pub struct Vehicle {
     aux: Auxiliaries,
     /// Torque into the gearbox and into the axle on the last step (loss-map inputs), N·m.
     last_stage_torque: (f64, f64),
+    /// Drags held between loss-map updates (see [`DragHold`]).
+    drag: DragHold,
     pub driveline: Driveline,
     pub meters: Meters,
     last_speed: f64,
@@ -281,6 +303,7 @@ impl Vehicle {
             chassis,
             aux,
             last_stage_torque: (0.0, 0.0),
+            drag: DragHold::default(),
             driveline,
             meters: Meters::default(),
             last_speed: 0.0,
@@ -310,6 +333,8 @@ impl Vehicle {
 
     /// Sets the model step: each controller then runs every `round(period/h)` steps (≥ 1).
     pub fn set_step(&mut self, h: f64) {
+        self.drag.every = ((1.0 / (DRAG_RATE_HZ * h)).round() as u32).max(1);
+        self.drag.left = 0;
         for (c, s) in self.controllers.iter().zip(self.schedule.iter_mut()) {
             let n = (c.period_s() / h).round().clamp(1.0, u32::MAX as f64) as u32;
             *s = (n, 0);
@@ -382,28 +407,44 @@ impl Vehicle {
         // Drags at the wheel body: loss maps (previous step's stage torques) and retarder.
         let i_fd = self.final_drive.ratio;
         let w_in = self.driveline.speed(GB_IN);
-        let (t_in_last, t_axle_last) = self.last_stage_torque;
-        let gb_stage_loss = if g > 0 {
-            self.gearbox.loss(g, w_in, t_in_last)
-        } else {
-            0.0
-        };
+        if self.drag.left == 0 || self.drag.gear != g {
+            let (t_in_last, t_axle_last) = self.last_stage_torque;
+            let d = &mut self.drag;
+            d.left = d.every.max(1);
+            d.gear = g;
+            d.gb_stage_loss = if g > 0 {
+                self.gearbox.loss(g, w_in, t_in_last)
+            } else {
+                0.0
+            };
+            d.axle_drag = match &self.final_drive.loss_map {
+                Some(m) => m.loss(w_w * i_fd, t_axle_last) * i_fd,
+                None => 0.0,
+            };
+            if let Some(rt) = &self.retarder {
+                let w_shaft = match rt.position {
+                    RetarderPosition::Secondary => w_w * i_fd,
+                    RetarderPosition::Primary => w_in,
+                };
+                d.ret_loss = rt.loss_on_shaft(w_shaft);
+                d.ret_capacity = rt.capacity_on_shaft(w_shaft);
+            }
+        }
+        self.drag.left -= 1;
+        let d = self.drag;
+        let gb_stage_loss = d.gb_stage_loss;
         let gb_drag = gb_stage_loss * self.gearbox_ratio_or_zero(g) * i_fd;
-        let axle_drag = match &self.final_drive.loss_map {
-            Some(m) => m.loss(w_w * i_fd, t_axle_last) * i_fd,
-            None => 0.0,
-        };
+        let axle_drag = d.axle_drag;
         let (mut ret_drag, mut ret_primary) = (0.0, 0.0);
         let mut brake_demand = brake_demand.max(0.0);
         if let Some(rt) = &self.retarder {
             match rt.position {
                 RetarderPosition::Secondary => {
-                    let w_prop = w_w * i_fd;
-                    let braking = brake_demand.min(rt.capacity_on_shaft(w_prop) * i_fd);
+                    let braking = brake_demand.min(d.ret_capacity * i_fd);
                     brake_demand -= braking;
-                    ret_drag = rt.loss_on_shaft(w_prop) * i_fd + braking;
+                    ret_drag = d.ret_loss * i_fd + braking;
                 }
-                RetarderPosition::Primary => ret_primary = rt.loss_on_shaft(w_in),
+                RetarderPosition::Primary => ret_primary = d.ret_loss,
             }
         }
         let brake_cap = self.brakes.capacity(NewtonMeters(brake_demand)).0;
