@@ -470,3 +470,127 @@ fn example_scenario_files_run() {
     let e = stderr_of(&["run", "--scenario-file", &bad]);
     assert!(e.contains("bad.toml") && e.contains("speed_kph"), "{e}");
 }
+
+fn generic_job(dir: &str, job: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data/vecto-source/generic")
+        .join(dir)
+        .join(job)
+        .display()
+        .to_string()
+}
+
+fn run_json(out: &Path, args: &[&str]) -> (serde_json::Value, String) {
+    let mut all = vec!["run", "--out", out.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let o = drivelab().args(&all).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{all:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let s =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    (s, String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+/// The acceptance runs of the VECTO trucks: each completes its mission (every stop served),
+/// burns what such a truck burns there, and its energy audit closes; the VECTO-style table is
+/// written beside the summary.
+#[test]
+fn vecto_trucks_drive_their_missions() {
+    let dir = tempfile::tempdir().unwrap();
+    // (preset, mission, plausible l/100 km): a loaded 40 t tractor-trailer on long haul
+    // 30–40, a 12 t rigid truck in urban delivery 20–32 (published fleet and VECTO figures).
+    for (preset, mission, fuel) in [
+        ("long-haul-40t", "long_haul", 30.0..40.0),
+        ("delivery-truck-12t", "urban_delivery", 20.0..32.0),
+    ] {
+        let out = dir.path().join(preset);
+        let (s, stdout) = run_json(&out, &["--vehicle", preset, "--mission", mission]);
+        assert_eq!(s["mission"]["completed"], true, "{preset}");
+        assert_eq!(
+            s["mission"]["stops_served"], s["mission"]["stops"],
+            "{preset}"
+        );
+        let l = s["fuel_l_per_100km"].as_f64().unwrap();
+        assert!(fuel.contains(&l), "{preset}: {l} l/100 km");
+        let residual = s["energy_residual_pct"].as_f64().unwrap();
+        assert!(residual < 1e-4, "{preset}: audit residual {residual} %");
+        let d = s["distance_error_pct"].as_f64().unwrap();
+        assert!(d.abs() < 0.1, "{preset}: distance error {d} %");
+        assert!(stdout.contains("E_fcmap_pos [kWh]"), "{stdout}");
+        let vsum = std::fs::read_to_string(out.join("vecto_summary.csv")).unwrap();
+        assert!(vsum.starts_with("time [s],distance [km]"), "{vsum}");
+    }
+}
+
+/// `drivelab import vecto` writes a vehicle file that drives exactly like the job it came
+/// from: the summary of the imported TOML equals the summary of running the job directly.
+#[test]
+fn import_vecto_round_trips_to_the_same_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = generic_job("12t Delivery Truck", "12t Delivery Truck.vecto");
+    let toml = dir.path().join("truck.toml");
+    let o = drivelab()
+        .args([
+            "import",
+            "vecto",
+            &job,
+            "-o",
+            toml.to_str().unwrap(),
+            "--mission",
+            "regional_delivery",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&toml).unwrap();
+    assert!(text.starts_with("# drivelab vehicle imported from VECTO") && text.contains("EUPL"));
+    let args = [
+        "--mission",
+        "regional_delivery",
+        "--record",
+        "all",
+        "--record-hz",
+        "100",
+    ];
+    let mut a1 = vec!["--vehicle", toml.to_str().unwrap()];
+    a1.extend_from_slice(&args);
+    let mut a2 = vec!["--vehicle", job.as_str()];
+    a2.extend_from_slice(&args);
+    let (s1, _) = run_json(&dir.path().join("a"), &a1);
+    let (s2, _) = run_json(&dir.path().join("b"), &a2);
+    for k in [
+        "fuel_kg",
+        "distance_km",
+        "duration_s",
+        "gearshifts",
+        "energy_kwh",
+    ] {
+        assert_eq!(s1[k], s2[k], "{k}");
+    }
+    let t1 = std::fs::read_to_string(dir.path().join("a/timeseries.csv")).unwrap();
+    let t2 = std::fs::read_to_string(dir.path().join("b/timeseries.csv")).unwrap();
+    assert!(t1 == t2, "the traces differ");
+    // A payload changes the physics and is checked.
+    let (s3, _) = run_json(
+        &dir.path().join("c"),
+        &[
+            "--vehicle",
+            toml.to_str().unwrap(),
+            "--mission",
+            "regional_delivery",
+            "--payload-kg",
+            "0",
+        ],
+    );
+    assert!(
+        s3["fuel_kg"].as_f64() < s1["fuel_kg"].as_f64(),
+        "an empty truck burns less"
+    );
+    let e = stderr_of(&["run", "--vehicle", "long-haul-40t", "--payload-kg=-5"]);
+    assert!(e.contains("--payload-kg") && e.contains("≥ 0"), "{e}");
+    let e = stderr_of(&["import", "vecto", "nowhere.vecto", "-o", "x.toml"]);
+    assert!(e.contains("nowhere.vecto"), "{e}");
+}

@@ -234,3 +234,81 @@ fn automatic_gearbox_is_refused_with_the_reason() {
     .unwrap();
     assert_eq!(tc.speed_ratio[0], 1.0);
 }
+
+mod mutated {
+    use super::*;
+    use drivelab_io::vecto::{cycle, fuel_map, json, table};
+    use proptest::prelude::*;
+
+    fn text(dir: &str, file: &str) -> String {
+        table::decode(&std::fs::read(generic(dir).join(file)).unwrap())
+    }
+
+    fn mutate(src: &str, line: usize, op: u8, pos: usize, ch: char) -> String {
+        let mut lines: Vec<String> = src.lines().map(String::from).collect();
+        let i = line % lines.len();
+        match op {
+            0 => {
+                lines.remove(i);
+            }
+            1 => {
+                let l = lines[i].clone();
+                lines.insert(i, l);
+            }
+            2 => {
+                let j = (i + 1) % lines.len();
+                lines.swap(i, j);
+            }
+            _ => {
+                let mut cs: Vec<char> = lines[i].chars().collect();
+                if !cs.is_empty() {
+                    let p = pos % cs.len();
+                    cs[p] = ch;
+                }
+                lines[i] = cs.into_iter().collect();
+            }
+        }
+        lines.join("\n")
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, .. ProptestConfig::default() })]
+        /// Generic files with a line deleted, duplicated, swapped or a character replaced:
+        /// read or refused with a message naming the file, never a panic.
+        #[test]
+        fn vecto_readers_never_panic_on_mutated_files(
+            line in 0usize..400, op in 0u8..4, pos in 0usize..60, ch in proptest::char::any()
+        ) {
+            let d = "40t Long Haul Truck";
+            let fld = curves::read_vfld(&text(d, "40t_Long_Haul_Truck.vfld"), "a.vfld").unwrap();
+            let vmap = mutate(&text(d, "40t_Long_Haul_Truck.vmap"), line, op, pos, ch);
+            match curves::read_vmap(&vmap, "m.vmap") {
+                Ok(p) => {
+                    if let Err(e) = fuel_map::grid(&p, "m.vmap", &fld, "a.vfld") {
+                        prop_assert!(e.to_string().starts_with("m.vmap"), "{}", e);
+                    }
+                }
+                Err(e) => prop_assert!(e.to_string().starts_with("m.vmap"), "{}", e),
+            }
+            let vfld = mutate(&text(d, "40t_Long_Haul_Truck.vfld"), line, op, pos, ch);
+            if let Err(e) = curves::read_vfld(&vfld, "f.vfld") {
+                prop_assert!(e.to_string().starts_with("f.vfld"), "{}", e);
+            }
+            let vtlm = mutate(&text(d, "Axle.vtlm"), line, op, pos, ch);
+            if let Err(e) = curves::read_vtlm(&vtlm, "a.vtlm") {
+                prop_assert!(e.to_string().starts_with("a.vtlm"), "{}", e);
+            }
+            let vdri = mutate(
+                "<s>,<v>,<grad>,<stop>\n0,0,0.6,45.4\n1,34.4,0.7,0\n500,60,-1.2,0\n900,0,0,10\n1200,50,0,0",
+                line, op, pos, ch,
+            );
+            if let Err(e) = cycle::parse_vdri(&vdri, "c", "c.vdri") {
+                prop_assert!(e.to_string().starts_with("c.vdri"), "{}", e);
+            }
+            let veh = mutate(&text(d, "40t_Long_Haul_Truck.vveh"), line, op, pos, ch);
+            if let Err(e) = json::parse::<json::Vehicle>(&veh, "v.vveh") {
+                prop_assert!(e.to_string().starts_with("v.vveh"), "{}", e);
+            }
+        }
+    }
+}

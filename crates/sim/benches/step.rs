@@ -3,6 +3,10 @@
 //! at 1 ms recording 20 signals at 10 Hz (the figure `realtime_factor` reports).
 //!
 //! `cargo bench -p drivelab-sim` — the cycle time divided into 1089 s is the real-time factor.
+//! `cargo bench -p drivelab-sim -- long_haul` — the VECTO 40 t truck (preset `long-haul-40t`,
+//! loss maps, retarder) over VECTO's 108 km Long Haul mission at 1 ms: divide the mission's
+//! driven time (`drivelab run --vehicle long-haul-40t --mission long_haul` prints it,
+//! ≈ 5290 s) by the time per iteration.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use drivelab_sim::simulation::Record;
@@ -67,12 +71,8 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
-/// A distance-based mission: the city bus on VECTO's suburban city-bus profile (23.5 km,
-/// 47 stops), with VECTO's truck acceleration limits.
-fn mission_bench(c: &mut Criterion) {
-    use drivelab_sim::mission::{AccelLimits, Mission, VECTO_TRUCK_VACC_ROWS};
-    let p = bus();
-    let text = include_str!("../../../data/missions/citybus_suburban.csv");
+/// A mission CSV (`distance_m,speed_kmh,grade_pct,stop_s`).
+fn mission(name: &str, text: &str) -> drivelab_sim::mission::Mission {
     let mut cols: [Vec<f64>; 4] = Default::default();
     for line in text.lines().skip(1) {
         for (c, x) in cols.iter_mut().zip(line.split(',')) {
@@ -80,20 +80,45 @@ fn mission_bench(c: &mut Criterion) {
         }
     }
     let [d, v, g, s] = cols;
-    let mission = Mission::new(
+    drivelab_sim::mission::Mission::new(name, d, v.iter().map(|x| x / 3.6).collect(), g, s).unwrap()
+}
+
+/// Distance-based missions with VECTO's truck acceleration limits: the city bus on VECTO's
+/// suburban city-bus profile (23.5 km, 47 stops), the 40 t truck on Long Haul (108 km).
+fn mission_bench(c: &mut Criterion) {
+    use drivelab_sim::mission::{AccelLimits, VECTO_TRUCK_VACC_ROWS};
+    let p = bus();
+    let suburban = mission(
         "citybus_suburban",
-        d,
-        v.iter().map(|x| x / 3.6).collect(),
-        g,
-        s,
-    )
-    .unwrap();
+        include_str!("../../../data/missions/citybus_suburban.csv"),
+    );
     let limits = AccelLimits::from_rows("Truck.vacc", &VECTO_TRUCK_VACC_ROWS).unwrap();
     let mut g = c.benchmark_group("city_bus_mission");
     g.sample_size(10);
     g.bench_function("citybus_suburban_1ms_20_signals_10hz", |b| {
         b.iter_batched(
-            || Simulation::with_mission(&p, mission.clone(), limits.clone(), &cfg()).unwrap(),
+            || Simulation::with_mission(&p, suburban.clone(), limits.clone(), &cfg()).unwrap(),
+            |mut s| {
+                while !s.finished() {
+                    s.advance(100_000);
+                }
+                s.into_result()
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+    let truck: VehicleParams =
+        toml::from_str(include_str!("../../../data/presets/long-haul-40t.toml")).unwrap();
+    let long_haul = mission(
+        "long_haul",
+        include_str!("../../../data/missions/long_haul.csv"),
+    );
+    let mut g = c.benchmark_group("long_haul_40t");
+    g.sample_size(10);
+    g.bench_function("long_haul_mission_1ms_20_signals_10hz", |b| {
+        b.iter_batched(
+            || Simulation::with_mission(&truck, long_haul.clone(), limits.clone(), &cfg()).unwrap(),
             |mut s| {
                 while !s.finished() {
                     s.advance(100_000);
