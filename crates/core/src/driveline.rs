@@ -508,11 +508,11 @@ impl Driveline {
                 c[k + 1] = c[k] / ratio;
             }
         }
-        let pin = (a..=b).find(|&k| matches!(gmode[k], GMode::Pinned));
+        let pin = (a..b + 1).find(|&k| matches!(gmode[k], GMode::Pinned));
         // J_k/h once: the recursions below then multiply only.
         let inv_h = 1.0 / h;
         let mut jh = [0.0; MAX_BODIES];
-        for k in a..=b {
+        for k in a..b + 1 {
             jh[k] = self.inertia[k] * inv_h;
         }
         let speed = &self.speed;
@@ -523,7 +523,7 @@ impl Driveline {
             let mut out = f[a] - jh[a] * (c[a] * w - speed[a]);
             let mut dout = -jh[a] * c[a];
             let mut pattern = 0u32;
-            for k in a + 1..=b {
+            for k in a + 1..b + 1 {
                 let (tin, slope) = transmit(cmode[k - 1], out);
                 if out < 0.0 {
                     pattern |= 1 << k;
@@ -559,7 +559,7 @@ impl Driveline {
             let mut out_p = 0.0;
             if p < b {
                 let mut need_in = jh[b] * (c[b] * w - speed[b]) - f[b];
-                for k in (p + 1..=b).rev() {
+                for k in (p + 1..b + 1).rev() {
                     let out_prev = transmit_inverse(cmode[k - 1], need_in);
                     res.coupling_in[k - 1] = out_prev;
                     res.coupling_out[k - 1] = need_in;
@@ -612,7 +612,7 @@ impl Driveline {
             }
             w
         };
-        for k in a..=b {
+        for k in a..b + 1 {
             w_end[k] = c[k] * w;
         }
     }

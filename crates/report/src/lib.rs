@@ -53,6 +53,7 @@ const AUDIT: &[(&str, &str)] = &[
     ("clutch", "clutch slip"),
     ("gearbox", "gearbox"),
     ("final_drive", "axle"),
+    ("retarder", "retarder"),
     ("brakes", "brakes"),
     ("aero", "aero"),
     ("rolling", "rolling"),

@@ -238,7 +238,7 @@ impl Simulation {
             held: (0, 0.0, 0.0),
             recorder,
         };
-        sim.write_targets();
+        sim.write_targets(sim.time());
         sim.recorder.sample(&sim.vehicle.bus, 0, sim.time(), true);
         Ok(sim)
     }
@@ -266,7 +266,7 @@ impl Simulation {
         }
         self.vehicle.set_rolling(g, v);
         self.recorder.truncate_after(-1.0, 0);
-        self.write_targets();
+        self.write_targets(self.time());
         self.recorder
             .sample(&self.vehicle.bus, 0, self.time(), true);
         Ok(())
@@ -302,8 +302,7 @@ impl Simulation {
     }
 
     #[inline]
-    fn write_targets(&mut self) {
-        let t = self.time();
+    fn write_targets(&mut self, t: f64) {
         let sids = *self.vehicle.scenario_ids();
         let (v, a, grade) = match &mut self.targets {
             Targets::Time {
@@ -342,7 +341,7 @@ impl Simulation {
     #[inline]
     pub fn step(&mut self) {
         let t = self.time();
-        self.write_targets();
+        self.write_targets(t);
         self.vehicle.control(t, self.h);
         // The plant reads the grade from the bus, so an override of Road_Grade_pct acts.
         let grade = self.vehicle.bus.get(self.vehicle.scenario_ids().grade);

@@ -373,7 +373,9 @@ impl Vehicle {
         let t_aux = self.aux.torque(RadPerSec(w_e)).0;
         let (cap_kin, cap_static) = self.clutch.capacity(bus.get(self.cmd.clutch) * 0.01);
         let (cap_kin, cap_static) = (cap_kin.0, cap_static.0);
-        let gear_cmd = bus.get(self.cmd.gear).round().max(0.0) as usize;
+        // Nearest gear, negative as neutral; `+ 0.5` and a truncating cast round half up for
+        // x ≥ 0 without a libm call.
+        let gear_cmd = (bus.get(self.cmd.gear).max(0.0) + 0.5) as usize;
         let brake_demand = bus.get(self.cmd.brake);
 
         // Gear actuator; an engagement is a synchroniser impact.
