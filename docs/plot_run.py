@@ -5,6 +5,7 @@ Usage: python3 docs/plot_run.py drivelab-out/city-bus-manhattan_bus docs/city-bu
 Needs matplotlib (pip install matplotlib); used for the README figure only.
 """
 import csv
+import json
 import sys
 
 import matplotlib
@@ -28,6 +29,10 @@ ax[2].set_ylabel("gear")
 ax[3].plot(t, col("Engine_Torque_Nm"), "C3", lw=0.6)
 ax[3].set_ylabel("engine N·m")
 ax[3].set_xlabel("time s")
-fig.suptitle("drivelab: city-bus on manhattan_bus (1 ms step, 10 Hz recording)")
+s = json.load(open(f"{run}/summary.json"))
+fig.suptitle(
+    f"drivelab: {s['vehicle']} on {s['cycle']} ({s['step_s'] * 1000:g} ms step, "
+    f"{s['fuel_l_per_100km']:.1f} l/100 km)"
+)
 fig.tight_layout()
 fig.savefig(out, dpi=90)

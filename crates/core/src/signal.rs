@@ -376,7 +376,12 @@ impl Bus {
         self.any_override = self.overrides.iter().any(Option::is_some);
     }
 
-    /// Whether a signal is overridden.
+    /// Whether any signal is overridden.
+    pub fn has_overrides(&self) -> bool {
+        self.any_override
+    }
+
+    /// Whether signal `id` is overridden.
     pub fn is_overridden(&self, id: SignalId) -> bool {
         self.overrides[id.0 as usize].is_some()
     }

@@ -304,6 +304,9 @@ impl Simulation {
     #[inline]
     fn write_targets(&mut self, t: f64) {
         let sids = *self.vehicle.scenario_ids();
+        // Between updates of a mission's reference the held values are already on the bus;
+        // they are written again only where an override may change what readers see.
+        let mut fresh = true;
         let (v, a, grade) = match &mut self.targets {
             Targets::Time {
                 cycle,
@@ -325,15 +328,18 @@ impl Simulation {
                     self.held = (self.step + self.target_every, v, a);
                     (v, a, g)
                 } else {
+                    fresh = false;
                     (self.held.1, self.held.2, m.grade(s))
                 }
             }
         };
         let bus = &mut self.vehicle.bus;
         bus.set_time(t);
-        bus.set(sids.target_speed, v);
-        bus.set(sids.target_speed_kmh, v * 3.6);
-        bus.set(sids.target_accel, a);
+        if fresh || bus.has_overrides() {
+            bus.set(sids.target_speed, v);
+            bus.set(sids.target_speed_kmh, v * 3.6);
+            bus.set(sids.target_accel, a);
+        }
         bus.set(sids.grade, grade);
     }
 

@@ -169,8 +169,10 @@ pub struct Vehicle {
     pub registry: Registry,
     pub bus: Bus,
     controllers: Vec<Box<dyn Controller>>,
-    /// Per controller: (run every n model steps, steps until its next run).
-    schedule: Vec<(u32, u32)>,
+    /// Per controller: (run every n model steps, model step of its next run).
+    schedule: Vec<(u64, u64)>,
+    /// Model steps seen by `control`, and the earliest next run of any controller.
+    control_clock: (u64, u64),
     ids: PlantIds,
     scenario: ScenarioIds,
     cmd: CmdIds,
@@ -287,6 +289,7 @@ impl Vehicle {
             registry,
             bus,
             schedule: vec![(1, 0); controllers.len()],
+            control_clock: (0, 0),
             controllers,
             ids,
             scenario,
@@ -336,21 +339,29 @@ impl Vehicle {
         self.drag.every = ((1.0 / (DRAG_RATE_HZ * h)).round() as u32).max(1);
         self.drag.left = 0;
         for (c, s) in self.controllers.iter().zip(self.schedule.iter_mut()) {
-            let n = (c.period_s() / h).round().clamp(1.0, u32::MAX as f64) as u32;
+            let n = (c.period_s() / h).round().clamp(1.0, u32::MAX as f64) as u64;
             *s = (n, 0);
         }
+        self.control_clock = (0, 0);
     }
 
     /// Runs the controllers due in the step starting at `t` (model step `h`).
     #[inline]
     pub fn control(&mut self, t: f64, h: f64) {
-        for (c, s) in self.controllers.iter_mut().zip(self.schedule.iter_mut()) {
-            if s.1 == 0 {
-                c.step(&mut self.bus, t, h * s.0 as f64);
-                s.1 = s.0;
-            }
-            s.1 -= 1;
+        let (k, next) = self.control_clock;
+        self.control_clock.0 = k + 1;
+        if k < next {
+            return;
         }
+        let mut earliest = u64::MAX;
+        for (c, s) in self.controllers.iter_mut().zip(self.schedule.iter_mut()) {
+            if s.1 == k {
+                c.step(&mut self.bus, t, h * s.0 as f64);
+                s.1 = k + s.0;
+            }
+            earliest = earliest.min(s.1);
+        }
+        self.control_clock.1 = earliest;
     }
 
     /// Advances the plant by one step `h` with road grade `grade_pct`.
