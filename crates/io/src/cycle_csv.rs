@@ -81,15 +81,9 @@ pub fn load_cycle(name_or_path: &str) -> Result<DriveCycle, IoError> {
     }
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("cycle");
     if crate::vecto::cycle::is_vdri(path) {
-        let text = crate::vecto::json::read_text(path)?;
-        let src = path.display().to_string();
-        return match crate::vecto::cycle::parse_vdri(&text, stem, &src)? {
-            crate::vecto::cycle::Vdri::Time(c) => Ok(c),
-            crate::vecto::cycle::Vdri::Distance(_) => Err(IoError::content(
-                src,
-                "a distance-based cycle (<s>): give it with --mission",
-            )),
-        };
+        if let crate::vecto::cycle::Vdri::Time(c) = crate::vecto::cycle::load_vdri(path, false)? {
+            return Ok(c);
+        }
     }
     let text = std::fs::read_to_string(path).map_err(|source| IoError::Fs {
         path: path.into(),

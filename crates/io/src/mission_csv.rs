@@ -83,15 +83,10 @@ pub fn load_mission(name_or_path: &str) -> Result<Mission, IoError> {
         .and_then(|s| s.to_str())
         .unwrap_or("mission");
     if crate::vecto::cycle::is_vdri(path) {
-        let text = crate::vecto::json::read_text(path)?;
-        let src = path.display().to_string();
-        return match crate::vecto::cycle::parse_vdri(&text, stem, &src)? {
-            crate::vecto::cycle::Vdri::Distance(m) => Ok(m),
-            crate::vecto::cycle::Vdri::Time(_) => Err(IoError::content(
-                src,
-                "a time-based cycle (<t>): give it with --cycle",
-            )),
-        };
+        if let crate::vecto::cycle::Vdri::Distance(m) = crate::vecto::cycle::load_vdri(path, true)?
+        {
+            return Ok(m);
+        }
     }
     let text = std::fs::read_to_string(path).map_err(|source| IoError::Fs {
         path: path.into(),

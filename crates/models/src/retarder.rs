@@ -11,12 +11,11 @@
 //! brakes nothing unless a capacity is given) before the service brakes take the rest. Both
 //! act as friction against the rotation (the assembler applies them as ground friction).
 
-use drivelab_core::table::{Extrapolation, Table1D};
-use drivelab_core::units::RPM_TO_RADPS;
+use drivelab_core::table::Table1D;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use crate::params::check_min;
+use crate::params::{check_min, SpeedTorqueCurve};
 
 /// Where the retarder sits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -28,13 +27,8 @@ pub enum RetarderPosition {
     Secondary,
 }
 
-/// A curve over retarder speed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RetarderCurve {
-    pub speed_rpm: Vec<f64>,
-    pub torque_nm: Vec<f64>,
-}
+/// A torque curve over retarder speed (`speed_rpm`, `torque_nm`).
+pub type RetarderCurve = SpeedTorqueCurve;
 
 /// Retarder parameters as written in a vehicle file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -63,15 +57,7 @@ fn curve(what: &str, c: &RetarderCurve) -> Result<Table1D, CoreError> {
     for (i, t) in c.torque_nm.iter().enumerate() {
         check_min(&format!("{what}.torque_nm[{i}]"), *t, 0.0, true)?;
     }
-    Ok(Table1D::named(
-        what,
-        "speed_rpm",
-        c.speed_rpm.clone(),
-        "torque_nm",
-        c.torque_nm.clone(),
-        Extrapolation::Clamp,
-    )?
-    .scale_axis(RPM_TO_RADPS))
+    c.build(what)
 }
 
 impl RetarderParams {
@@ -109,6 +95,7 @@ impl Retarder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use drivelab_core::units::RPM_TO_RADPS;
 
     #[test]
     fn loss_is_referred_through_the_ratio() {

@@ -93,32 +93,44 @@ fn mission_bench(c: &mut Criterion) {
         include_str!("../../../data/missions/citybus_suburban.csv"),
     );
     let limits = AccelLimits::from_rows("Truck.vacc", &VECTO_TRUCK_VACC_ROWS).unwrap();
-    let mut g = c.benchmark_group("city_bus_mission");
-    g.sample_size(10);
-    g.bench_function("citybus_suburban_1ms_20_signals_10hz", |b| {
-        b.iter_batched(
-            || Simulation::with_mission(&p, suburban.clone(), limits.clone(), &cfg()).unwrap(),
-            |mut s| {
-                while !s.finished() {
-                    s.advance(100_000);
-                }
-                s.into_result()
-            },
-            BatchSize::LargeInput,
-        )
-    });
-    g.finish();
+    drive_mission(
+        c,
+        "city_bus_mission",
+        "citybus_suburban_1ms_20_signals_10hz",
+        &p,
+        &suburban,
+        &limits,
+    );
     let truck: VehicleParams =
         toml::from_str(include_str!("../../../data/presets/long-haul-40t.toml")).unwrap();
     let long_haul = mission(
         "long_haul",
         include_str!("../../../data/missions/long_haul.csv"),
     );
-    let mut g = c.benchmark_group("long_haul_40t");
+    drive_mission(
+        c,
+        "long_haul_40t",
+        "long_haul_mission_1ms_20_signals_10hz",
+        &truck,
+        &long_haul,
+        &limits,
+    );
+}
+
+/// Times a vehicle over a whole mission.
+fn drive_mission(
+    c: &mut Criterion,
+    group: &str,
+    name: &str,
+    p: &VehicleParams,
+    m: &drivelab_sim::mission::Mission,
+    limits: &drivelab_sim::mission::AccelLimits,
+) {
+    let mut g = c.benchmark_group(group);
     g.sample_size(10);
-    g.bench_function("long_haul_mission_1ms_20_signals_10hz", |b| {
+    g.bench_function(name, |b| {
         b.iter_batched(
-            || Simulation::with_mission(&truck, long_haul.clone(), limits.clone(), &cfg()).unwrap(),
+            || Simulation::with_mission(p, m.clone(), limits.clone(), &cfg()).unwrap(),
             |mut s| {
                 while !s.finished() {
                     s.advance(100_000);

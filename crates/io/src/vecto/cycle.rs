@@ -28,6 +28,27 @@ pub enum Vdri {
     Time(DriveCycle),
 }
 
+/// Reads a `.vdri` file, named after its stem; `want_distance` says which kind the caller
+/// drives (`--mission` distance-based, `--cycle` time-based), the other kind is refused with
+/// the flag to use.
+pub fn load_vdri(path: &std::path::Path, want_distance: bool) -> Result<Vdri, IoError> {
+    let text = super::json::read_text(path)?;
+    let src = path.display().to_string();
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("cycle");
+    let v = parse_vdri(&text, stem, &src)?;
+    match (&v, want_distance) {
+        (Vdri::Distance(_), false) => Err(IoError::content(
+            src,
+            "a distance-based cycle (<s>): give it with --mission",
+        )),
+        (Vdri::Time(_), true) => Err(IoError::content(
+            src,
+            "a time-based cycle (<t>): give it with --cycle",
+        )),
+        _ => Ok(v),
+    }
+}
+
 const V: Col = Col {
     name: "v",
     aliases: &["v", "v_veh", "speed"],
