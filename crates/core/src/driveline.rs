@@ -42,7 +42,8 @@
 // over those indices are the clearest form here.
 #![allow(clippy::needless_range_loop)]
 
-/// Most bodies a driveline chain may have.
+/// Most bodies the assemblies use (a conventional vehicle 3; a P2 hybrid 4). A driveline's
+/// body count `N` is a compile-time constant: the per-body loops have fixed trip counts.
 pub const MAX_BODIES: usize = 4;
 
 /// A coupling between body `k` and body `k+1`.
@@ -81,49 +82,63 @@ impl FrictionState {
 
 /// Per-step inputs of the solver (held constant over the step).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepInput {
+pub struct StepInput<const N: usize> {
     /// Smooth external torque on each body, N·m.
-    pub torque: [f64; MAX_BODIES],
+    pub torque: [f64; N],
     /// Ground friction capacity on each body, N·m (≥ 0).
-    pub ground_capacity: [f64; MAX_BODIES],
+    pub ground_capacity: [f64; N],
     /// The couplings, `n − 1` of them used.
-    pub couplings: [Coupling; MAX_BODIES],
+    pub couplings: [Coupling; N],
 }
 
-impl StepInput {
+impl<const N: usize> StepInput<N> {
     /// All torques zero, no ground friction, all couplings open.
     pub fn new() -> Self {
         Self {
-            torque: [0.0; MAX_BODIES],
-            ground_capacity: [0.0; MAX_BODIES],
-            couplings: [Coupling::Open; MAX_BODIES],
+            torque: [0.0; N],
+            ground_capacity: [0.0; N],
+            couplings: [Coupling::Open; N],
         }
     }
 }
 
-impl Default for StepInput {
+impl<const N: usize> Default for StepInput<N> {
     fn default() -> Self {
         Self::new()
     }
 }
 
 /// What happened over one step: torques and energies (J) for the audit.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StepResult {
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepResult<const N: usize> {
     /// Torque each coupling takes from its left body, N·m.
-    pub coupling_in: [f64; MAX_BODIES],
+    pub coupling_in: [f64; N],
     /// Torque each coupling delivers to its right body, N·m.
-    pub coupling_out: [f64; MAX_BODIES],
+    pub coupling_out: [f64; N],
     /// Energy each coupling dissipated over the step, J (≥ 0).
-    pub coupling_loss: [f64; MAX_BODIES],
+    pub coupling_loss: [f64; N],
     /// Ground friction torque on each body, N·m.
-    pub ground_torque: [f64; MAX_BODIES],
+    pub ground_torque: [f64; N],
     /// Work of the ground friction on each body, J (≤ 0).
-    pub ground_work: [f64; MAX_BODIES],
+    pub ground_work: [f64; N],
     /// Work of the external torque on each body, J.
-    pub external_work: [f64; MAX_BODIES],
+    pub external_work: [f64; N],
     /// Mode iterations used (diagnostics).
     pub iterations: u32,
+}
+
+impl<const N: usize> Default for StepResult<N> {
+    fn default() -> Self {
+        Self {
+            coupling_in: [0.0; N],
+            coupling_out: [0.0; N],
+            coupling_loss: [0.0; N],
+            ground_torque: [0.0; N],
+            ground_work: [0.0; N],
+            external_work: [0.0; N],
+            iterations: 0,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -144,14 +159,13 @@ enum GMode {
 
 /// A chain of rotating bodies and its friction states: the integrated state of a driveline.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Driveline {
-    n: usize,
-    inertia: [f64; MAX_BODIES],
-    speed: [f64; MAX_BODIES],
-    angle: [f64; MAX_BODIES],
-    locked: [bool; MAX_BODIES],
-    pinned: [bool; MAX_BODIES],
-    friction_state: [FrictionState; MAX_BODIES],
+pub struct Driveline<const N: usize> {
+    inertia: [f64; N],
+    speed: [f64; N],
+    angle: [f64; N],
+    locked: [bool; N],
+    pinned: [bool; N],
+    friction_state: [FrictionState; N],
 }
 
 #[inline]
@@ -195,28 +209,24 @@ fn transmit_inverse(m: CMode, y: f64) -> f64 {
     }
 }
 
-impl Driveline {
-    /// A chain of `inertias.len()` bodies (2 ≤ n ≤ [`MAX_BODIES`]), at rest. Inertias must be
-    /// positive and finite (checked by the assembler; asserted in debug builds).
-    pub fn new(inertias: &[f64]) -> Self {
-        let n = inertias.len().clamp(1, MAX_BODIES);
-        let mut inertia = [1.0; MAX_BODIES];
-        inertia[..n].copy_from_slice(&inertias[..n]);
-        debug_assert!(inertia.iter().all(|j| j.is_finite() && *j > 0.0));
+impl<const N: usize> Driveline<N> {
+    /// A chain of `N ≥ 1` bodies with these inertias, at rest. Inertias must be positive and
+    /// finite (checked by the assembler; asserted in debug builds).
+    pub fn new(inertia: [f64; N]) -> Self {
+        debug_assert!(N >= 1 && inertia.iter().all(|j| j.is_finite() && *j > 0.0));
         Self {
-            n,
             inertia,
-            speed: [0.0; MAX_BODIES],
-            angle: [0.0; MAX_BODIES],
-            locked: [false; MAX_BODIES],
-            pinned: [false; MAX_BODIES],
-            friction_state: [FrictionState::Open; MAX_BODIES],
+            speed: [0.0; N],
+            angle: [0.0; N],
+            locked: [false; N],
+            pinned: [false; N],
+            friction_state: [FrictionState::Open; N],
         }
     }
 
     /// Number of bodies.
     pub fn len(&self) -> usize {
-        self.n
+        N
     }
     /// Always false: a chain has at least one body.
     pub fn is_empty(&self) -> bool {
@@ -257,7 +267,7 @@ impl Driveline {
     }
     /// Total kinetic energy of all bodies, J.
     pub fn kinetic_energy(&self) -> f64 {
-        (0..self.n)
+        (0..N)
             .map(|k| 0.5 * self.inertia[k] * self.speed[k] * self.speed[k])
             .sum()
     }
@@ -277,10 +287,9 @@ impl Driveline {
 
     /// Advances the driveline by one step of `h` seconds.
     ///
-    /// The per-body loops run over all [`MAX_BODIES`] slots (fixed trip counts unroll and need
-    /// no bounds checks); unused slots hold a unit inertia at rest with open couplings and no
-    /// torque, so they stay at rest and add nothing to any balance.
-    pub fn step(&mut self, input: &StepInput, h: f64) -> StepResult {
+    /// The per-body loops have the fixed trip count `N` (they unroll and need no bounds
+    /// checks).
+    pub fn step(&mut self, input: &StepInput<N>, h: f64) -> StepResult<N> {
         let mut res = StepResult::default();
         self.step_into(input, h, &mut res);
         res
@@ -288,10 +297,10 @@ impl Driveline {
 
     /// As [`Driveline::step`], writing the result into `res` (no copy of the result).
     #[inline]
-    pub fn step_into(&mut self, input: &StepInput, h: f64, res: &mut StepResult) {
-        let mut cmode = [CMode::Torque(0.0); MAX_BODIES];
-        let mut newly_locked = [false; MAX_BODIES];
-        for k in 0..MAX_BODIES - 1 {
+    pub fn step_into(&mut self, input: &StepInput<N>, h: f64, res: &mut StepResult<N>) {
+        let mut cmode = [CMode::Torque(0.0); N];
+        let mut newly_locked = [false; N];
+        for k in 0..N - 1 {
             cmode[k] = match input.couplings[k] {
                 Coupling::Open => CMode::Torque(0.0),
                 Coupling::Gear { ratio, efficiency } => CMode::Rigid { ratio, efficiency },
@@ -318,8 +327,8 @@ impl Driveline {
                 }
             };
         }
-        let mut gmode = [GMode::Torque(0.0); MAX_BODIES];
-        for k in 0..MAX_BODIES {
+        let mut gmode = [GMode::Torque(0.0); N];
+        for k in 0..N {
             let g = input.ground_capacity[k];
             gmode[k] = if g <= 0.0 {
                 GMode::Torque(0.0)
@@ -330,13 +339,13 @@ impl Driveline {
             };
         }
 
-        let mut w_end = [0.0; MAX_BODIES];
+        let mut w_end = [0.0; N];
         let mut iterations = 0;
         for _ in 0..12 {
             iterations += 1;
             self.solve_islands(input, h, &cmode, &gmode, &mut w_end, res);
             let mut changed = false;
-            for k in 0..MAX_BODIES - 1 {
+            for k in 0..N - 1 {
                 if let Coupling::Friction { kinetic, static_ } = input.couplings[k] {
                     if kinetic <= 0.0 {
                         continue;
@@ -377,7 +386,7 @@ impl Driveline {
                     }
                 }
             }
-            for k in 0..MAX_BODIES {
+            for k in 0..N {
                 let g = input.ground_capacity[k];
                 if g <= 0.0 {
                     continue;
@@ -406,18 +415,18 @@ impl Driveline {
         res.iterations = iterations;
 
         // Commit: energies with mid-step speeds, then states.
-        for k in 0..MAX_BODIES {
+        for k in 0..N {
             let wm = 0.5 * (self.speed[k] + w_end[k]);
             res.external_work[k] = input.torque[k] * wm * h;
             res.ground_work[k] = res.ground_torque[k] * wm * h;
             self.angle[k] += wm * h;
         }
-        for k in 0..MAX_BODIES - 1 {
+        for k in 0..N - 1 {
             let wl = 0.5 * (self.speed[k] + w_end[k]);
             let wr = 0.5 * (self.speed[k + 1] + w_end[k + 1]);
             res.coupling_loss[k] = (res.coupling_in[k] * wl - res.coupling_out[k] * wr) * h;
         }
-        for k in 0..MAX_BODIES - 1 {
+        for k in 0..N - 1 {
             match input.couplings[k] {
                 Coupling::Friction { kinetic, .. } => {
                     let locked = matches!(cmode[k], CMode::Rigid { .. }) && kinetic > 0.0;
@@ -436,12 +445,12 @@ impl Driveline {
                 }
             }
         }
-        for k in 0..MAX_BODIES {
+        for k in 0..N {
             self.pinned[k] = matches!(gmode[k], GMode::Pinned) && input.ground_capacity[k] > 0.0;
             self.speed[k] = w_end[k];
         }
         // A locked clutch has exactly zero slip; rounding in the island ratios must not creep.
-        for k in 0..MAX_BODIES - 1 {
+        for k in 0..N - 1 {
             if self.locked[k] {
                 self.speed[k] = self.speed[k + 1];
             }
@@ -452,17 +461,17 @@ impl Driveline {
     #[inline(always)]
     fn solve_islands(
         &self,
-        input: &StepInput,
+        input: &StepInput<N>,
         h: f64,
-        cmode: &[CMode; MAX_BODIES],
-        gmode: &[GMode; MAX_BODIES],
-        w_end: &mut [f64; MAX_BODIES],
-        res: &mut StepResult,
+        cmode: &[CMode; N],
+        gmode: &[GMode; N],
+        w_end: &mut [f64; N],
+        res: &mut StepResult<N>,
     ) {
-        let n = self.n;
+        let n = N;
         // Known torques on each body: external, slipping couplings, sliding ground.
         let mut f = input.torque;
-        for k in 0..MAX_BODIES - 1 {
+        for k in 0..N - 1 {
             if let CMode::Torque(t) = cmode[k] {
                 f[k] -= t;
                 f[k + 1] += t;
@@ -470,7 +479,7 @@ impl Driveline {
                 res.coupling_out[k] = t;
             }
         }
-        for k in 0..MAX_BODIES {
+        for k in 0..N {
             res.ground_torque[k] = 0.0;
             if let GMode::Torque(t) = gmode[k] {
                 f[k] += t;
@@ -495,14 +504,14 @@ impl Driveline {
         a: usize,
         b: usize,
         h: f64,
-        f: &[f64; MAX_BODIES],
-        cmode: &[CMode; MAX_BODIES],
-        gmode: &[GMode; MAX_BODIES],
-        w_end: &mut [f64; MAX_BODIES],
-        res: &mut StepResult,
+        f: &[f64; N],
+        cmode: &[CMode; N],
+        gmode: &[GMode; N],
+        w_end: &mut [f64; N],
+        res: &mut StepResult<N>,
     ) {
         // Speed factors c_k: ω_k = c_k·W.
-        let mut c = [1.0; MAX_BODIES];
+        let mut c = [1.0; N];
         for k in a..b {
             if let CMode::Rigid { ratio, .. } = cmode[k] {
                 c[k + 1] = c[k] / ratio;
@@ -511,7 +520,7 @@ impl Driveline {
         let pin = (a..b + 1).find(|&k| matches!(gmode[k], GMode::Pinned));
         // J_k/h once: the recursions below then multiply only.
         let inv_h = 1.0 / h;
-        let mut jh = [0.0; MAX_BODIES];
+        let mut jh = [0.0; N];
         for k in a..b + 1 {
             jh[k] = self.inertia[k] * inv_h;
         }
@@ -519,7 +528,7 @@ impl Driveline {
         // Residual at the island's end for a trial W, with slope; fills coupling torques.
         // Also returns the power-flow direction of each gear as a bit pattern: within one
         // pattern the residual is linear, so one Newton step from it is exact.
-        let forward = |w: f64, res: &mut StepResult| -> (f64, f64, u32) {
+        let forward = |w: f64, res: &mut StepResult<N>| -> (f64, f64, u32) {
             let mut out = f[a] - jh[a] * (c[a] * w - speed[a]);
             let mut dout = -jh[a] * c[a];
             let mut pattern = 0u32;
@@ -623,8 +632,8 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn clutch_pair(j1: f64, j2: f64, w1: f64, w2: f64) -> Driveline {
-        let mut d = Driveline::new(&[j1, j2]);
+    fn clutch_pair(j1: f64, j2: f64, w1: f64, w2: f64) -> Driveline<2> {
+        let mut d = Driveline::new([j1, j2]);
         d.set_speed(0, w1);
         d.set_speed(1, w2);
         d
@@ -636,13 +645,13 @@ mod tests {
     #[test]
     fn root_on_a_bracket_end_is_kept() {
         for eff in [1.0, 0.999999, 0.98] {
-            let mut d = Driveline::new(&[5.1471, 0.1, 8260.734637756872]);
+            let mut d = Driveline::new([5.1471, 0.1, 8260.734637756872]);
             d.set_speed(0, 112.66148563909859);
             d.set_speed(1, 112.66148563909859);
             d.set_speed(2, 9.886055250886152);
             let mut inp = StepInput::new();
-            inp.torque = [-7.066353775597673, 0.0, -42.5640650902019, 0.0];
-            inp.ground_capacity = [0.0, 0.0, 1007.0716545281542, 0.0];
+            inp.torque = [-7.066353775597673, 0.0, -42.5640650902019];
+            inp.ground_capacity = [0.0, 0.0, 1007.0716545281542];
             inp.couplings[0] = Coupling::Friction {
                 kinetic: 1380.0,
                 static_: 1380.0,
@@ -711,7 +720,7 @@ mod tests {
     /// Energy closes exactly: ΔKE = external work + ground work − coupling losses.
     #[test]
     fn energy_balance_closes_through_gears_and_clutch() {
-        let mut d = Driveline::new(&[2.0, 0.1, 3000.0]);
+        let mut d = Driveline::new([2.0, 0.1, 3000.0]);
         d.set_speed(0, 100.0);
         let mut inp = StepInput::new();
         inp.couplings[0] = Coupling::Friction {
@@ -743,7 +752,7 @@ mod tests {
     /// Ground friction holds a body at rest and never drives it backwards.
     #[test]
     fn ground_friction_holds_and_does_not_reverse() {
-        let mut d = Driveline::new(&[10.0]);
+        let mut d = Driveline::new([10.0]);
         let mut inp = StepInput::new();
         inp.ground_capacity[0] = 100.0;
         inp.torque[0] = 90.0;
@@ -767,7 +776,7 @@ mod tests {
 
     #[test]
     fn synchroniser_impact_conserves_momentum_and_loses_energy() {
-        let mut d = Driveline::new(&[0.05, 100.0]);
+        let mut d = Driveline::new([0.05, 100.0]);
         d.set_speed(0, 10.0);
         d.set_speed(1, 5.0);
         let loss = d.engage(0, 4.0);

@@ -193,10 +193,10 @@ pub struct Vehicle {
     last_stage_torque: (f64, f64),
     /// Drags held between loss-map updates (see [`DragHold`]).
     drag: DragHold,
-    pub driveline: Driveline,
+    pub driveline: Driveline<BODIES>,
     pub meters: Meters,
     last_speed: f64,
-    step_result: drivelab_core::driveline::StepResult,
+    step_result: drivelab_core::driveline::StepResult<BODIES>,
 }
 
 impl std::fmt::Debug for Vehicle {
@@ -207,6 +207,8 @@ impl std::fmt::Debug for Vehicle {
     }
 }
 
+/// Bodies of the conventional driveline.
+pub const BODIES: usize = 3;
 const ENGINE: usize = 0;
 const GB_IN: usize = 1;
 const WHEEL: usize = 2;
@@ -270,7 +272,7 @@ impl Vehicle {
             brake: l(5)?,
         };
         let r = wheel.radius_m;
-        let mut driveline = Driveline::new(&[
+        let mut driveline = Driveline::new([
             engine.inertia.0,
             clutch.disc_inertia.0 + gearbox.inertia(0).0,
             wheel.inertia_kgm2 + chassis.mass_kg * r * r,
