@@ -201,6 +201,37 @@ fn malformed_copies_are_refused_with_file_and_line() {
     assert!(e.contains("Nowhere.vtlm"), "{e}");
 }
 
+/// The coach's shift polygons, retarder losses and CdA factor: malformed copies are refused
+/// with file and line too.
+#[test]
+fn coach_component_files_are_checked() {
+    let (d, j) = ("24t Coach", "24t Coach.vecto");
+    let coach = |file: &str, edit: &dyn Fn(&str) -> String| {
+        let tmp = broken_copy(d, file, edit);
+        import_job(&tmp.path().join(j), &opts("coach", "c"))
+            .unwrap_err()
+            .to_string()
+    };
+    let e = coach("ShiftPolygons.vgbs", &|t| {
+        t.replacen("759,560,1289", "759,1300,1289", 1)
+    });
+    assert!(
+        e.contains("ShiftPolygons.vgbs:3:") && e.contains("not below upshift"),
+        "{e}"
+    );
+    let e = coach("Retarder.vrlm", &|t| t.replacen("100,10.02", "0,10.02", 1));
+    assert!(
+        e.contains("Retarder.vrlm:3:") && e.contains("must increase"),
+        "{e}"
+    );
+    let e = coach("24t Coach.vcdv", &|t| {
+        t.replacen("v_veh [km/h]", "v_veh [m/s]", 1)
+    });
+    assert!(e.contains("24t Coach.vcdv:1:") && e.contains("m/s"), "{e}");
+    let e = coach("24t Coach.vveh", &|t| t.replacen("\"CdA\": 3.2634,", "", 1));
+    assert!(e.contains("24t Coach.vveh") && e.contains("CdA"), "{e}");
+}
+
 /// Torque-converter gearboxes are read (the converter file too), and the import says why it
 /// stops rather than drive a different gearbox.
 #[test]

@@ -189,3 +189,66 @@ fn results_converge_across_step_sizes() {
         );
     }
 }
+
+/// Cross-check of two loss models: a gearbox whose loss maps say `T_loss = (1 − η)·|T_in|`
+/// (VECTO-style maps, applied as a drag on the wheel body from the previous step's torque at
+/// 100 Hz) drives the bus on the Manhattan cycle like the same gearbox with constant
+/// efficiencies η: gearbox loss, fuel and distance agree within 2 %, 0.5 % and 0.1 %, and the
+/// audit still closes.
+#[test]
+fn loss_maps_reproduce_constant_efficiencies() {
+    use drivelab_models::loss_map::LossMapParams;
+    use drivelab_sim::{RunConfig, Simulation};
+    let eff = common::city_bus();
+    let mut map = eff.clone();
+    let gb = &mut map.gearbox;
+    gb.gear_loss_maps.clear();
+    for (g, e) in gb.efficiencies.iter().enumerate() {
+        let torque = vec![-3000.0, 0.0, 3000.0];
+        let row: Vec<f64> = torque.iter().map(|t: &f64| (1.0 - e) * t.abs()).collect();
+        let name = format!("gear{}", g + 1);
+        gb.loss_maps.insert(
+            name.clone(),
+            LossMapParams {
+                input_speed_rpm: vec![0.0, 3000.0],
+                input_torque_nm: torque,
+                loss_nm: vec![row.clone(), row],
+            },
+        );
+        gb.gear_loss_maps.push(name);
+    }
+    gb.efficiencies.clear();
+    let run = |p: &drivelab_sim::VehicleParams| {
+        Simulation::new(p, common::cycle("manhattan_bus"), &RunConfig::default())
+            .unwrap()
+            .run()
+            .trace
+    };
+    let (a, b) = (run(&eff), run(&map));
+    let d = |tr: &drivelab_core::trace::Trace, n: &str| {
+        let c = tr.column(n).unwrap();
+        c[c.len() - 1] - c[0]
+    };
+    let rel = |n: &str| (d(&b, n) - d(&a, n)).abs() / d(&a, n).abs();
+    assert!(
+        rel("Gearbox_Loss_J") < 0.02,
+        "gearbox loss {}",
+        rel("Gearbox_Loss_J")
+    );
+    assert!(
+        rel("Engine_FuelMass_kg") < 0.005,
+        "fuel {}",
+        rel("Engine_FuelMass_kg")
+    );
+    assert!(
+        rel("Vehicle_Distance_m") < 0.001,
+        "distance {}",
+        rel("Vehicle_Distance_m")
+    );
+    let audit = drivelab_analysis::energy_audit(&b);
+    assert!(
+        audit.residual.abs() < 1e-6 * audit.engine_positive,
+        "residual {} kWh",
+        audit.residual
+    );
+}
