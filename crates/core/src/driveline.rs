@@ -143,10 +143,9 @@ impl<const N: usize> Default for StepResult<N> {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum CMode {
-    Rigid {
-        ratio: f64,
-        efficiency: f64,
-    },
+    /// `fwd = i·η` and `bwd = i/η` (torque gain with power flowing forwards or backwards),
+    /// `inv_ratio = 1/i`: formed once per step, so the recursions only multiply.
+    Rigid { fwd: f64, bwd: f64, inv_ratio: f64 },
     /// Known torque transmitted left → right.
     Torque(f64),
 }
@@ -179,16 +178,30 @@ fn sgn(x: f64) -> f64 {
     }
 }
 
+/// A rigid coupling of ratio `i` and efficiency `η`.
+#[inline]
+fn rigid(ratio: f64, efficiency: f64) -> CMode {
+    CMode::Rigid {
+        fwd: ratio * efficiency,
+        bwd: ratio / efficiency,
+        inv_ratio: 1.0 / ratio,
+    }
+}
+
+/// A locked friction coupling: rigid, ratio 1, no loss.
+const LOCKED: CMode = CMode::Rigid {
+    fwd: 1.0,
+    bwd: 1.0,
+    inv_ratio: 1.0,
+};
+
 /// Output torque of a coupling for input torque `x` and its derivative.
 #[inline(always)]
 fn transmit(m: CMode, x: f64) -> (f64, f64) {
     match m {
-        CMode::Rigid { ratio, efficiency } => {
-            if x >= 0.0 {
-                (ratio * efficiency * x, ratio * efficiency)
-            } else {
-                (ratio * x / efficiency, ratio / efficiency)
-            }
+        CMode::Rigid { fwd, bwd, .. } => {
+            let g = if x >= 0.0 { fwd } else { bwd };
+            (g * x, g)
         }
         CMode::Torque(_) => (0.0, 0.0),
     }
@@ -198,11 +211,11 @@ fn transmit(m: CMode, x: f64) -> (f64, f64) {
 #[inline]
 fn transmit_inverse(m: CMode, y: f64) -> f64 {
     match m {
-        CMode::Rigid { ratio, efficiency } => {
+        CMode::Rigid { fwd, bwd, .. } => {
             if y >= 0.0 {
-                y / (ratio * efficiency)
+                y / fwd
             } else {
-                y * efficiency / ratio
+                y / bwd
             }
         }
         CMode::Torque(_) => 0.0,
@@ -303,23 +316,17 @@ impl<const N: usize> Driveline<N> {
         for k in 0..N - 1 {
             cmode[k] = match input.couplings[k] {
                 Coupling::Open => CMode::Torque(0.0),
-                Coupling::Gear { ratio, efficiency } => CMode::Rigid { ratio, efficiency },
+                Coupling::Gear { ratio, efficiency } => rigid(ratio, efficiency),
                 Coupling::Friction { kinetic, .. } => {
                     if kinetic <= 0.0 {
                         CMode::Torque(0.0)
                     } else if self.locked[k] {
-                        CMode::Rigid {
-                            ratio: 1.0,
-                            efficiency: 1.0,
-                        }
+                        LOCKED
                     } else {
                         let slip = self.speed[k] - self.speed[k + 1];
                         if slip == 0.0 {
                             newly_locked[k] = true;
-                            CMode::Rigid {
-                                ratio: 1.0,
-                                efficiency: 1.0,
-                            }
+                            LOCKED
                         } else {
                             CMode::Torque(kinetic * sgn(slip))
                         }
@@ -375,10 +382,7 @@ impl<const N: usize> Driveline<N> {
                         CMode::Torque(t) => {
                             let end_slip = w_end[k] - w_end[k + 1];
                             if end_slip * sgn(t) <= 0.0 && !newly_locked[k] {
-                                cmode[k] = CMode::Rigid {
-                                    ratio: 1.0,
-                                    efficiency: 1.0,
-                                };
+                                cmode[k] = LOCKED;
                                 newly_locked[k] = true;
                                 changed = true;
                             }
@@ -513,8 +517,8 @@ impl<const N: usize> Driveline<N> {
         // Speed factors c_k: ω_k = c_k·W.
         let mut c = [1.0; N];
         for k in a..b {
-            if let CMode::Rigid { ratio, .. } = cmode[k] {
-                c[k + 1] = c[k] / ratio;
+            if let CMode::Rigid { inv_ratio, .. } = cmode[k] {
+                c[k + 1] = c[k] * inv_ratio;
             }
         }
         let pin = (a..b + 1).find(|&k| matches!(gmode[k], GMode::Pinned));

@@ -193,6 +193,9 @@ pub struct Vehicle {
     last_stage_torque: (f64, f64),
     /// Drags held between loss-map updates (see [`DragHold`]).
     drag: DragHold,
+    /// `1/(i_fd·η_fd)`, and the step with its inverse (divisions kept out of the step).
+    inv_fd: f64,
+    step_inv: (f64, f64),
     pub driveline: Driveline<BODIES>,
     pub meters: Meters,
     last_speed: f64,
@@ -220,6 +223,7 @@ impl Vehicle {
         let clutch = p.clutch.build()?;
         let gearbox = p.gearbox.build()?;
         let final_drive = p.final_drive.build()?;
+        let inv_fd = 1.0 / (final_drive.ratio * final_drive.efficiency);
         let wheel = p.wheels.build()?;
         let brakes = p.brakes.build()?;
         let retarder = match &p.retarder {
@@ -309,6 +313,8 @@ impl Vehicle {
             aux,
             last_stage_torque: (0.0, 0.0),
             drag: DragHold::default(),
+            inv_fd,
+            step_inv: (0.0, 0.0),
             driveline,
             meters: Meters::default(),
             last_speed: 0.0,
@@ -504,7 +510,8 @@ impl Vehicle {
         // The wheel body's ground friction, split by capacity share between what it is made of.
         let ground = -res.ground_work[WHEEL];
         let cap = brake_cap + roll_cap + gb_drag + axle_drag + ret_drag;
-        let per_cap = if cap > 0.0 { ground / cap } else { 0.0 };
+        let inv_cap = if cap > 0.0 { 1.0 / cap } else { 0.0 };
+        let per_cap = ground * inv_cap;
         let brk = brake_cap * per_cap;
         let (gb_w, axle_w, ret_w) = (gb_drag * per_cap, axle_drag * per_cap, ret_drag * per_cap);
         m.gearbox += l_g + sync_loss + gb_w;
@@ -518,13 +525,7 @@ impl Vehicle {
         m.distance_m += ww_mid * r * h;
 
         let wheel_friction = res.ground_torque[WHEEL].abs();
-        let share = |c: f64| {
-            if cap > 0.0 {
-                wheel_friction * c / cap
-            } else {
-                0.0
-            }
-        };
+        let share = |c: f64| wheel_friction * c * inv_cap;
         let (brake_acting, ret_acting) = (share(brake_cap), share(ret_drag));
         // Stage torques for next step's loss maps: into the gearbox, and into the axle.
         let t_in = res.coupling_in[1];
@@ -562,7 +563,6 @@ impl Vehicle {
         h: f64,
     ) {
         let g = self.gearbox.gear();
-        let (fd_ratio, fd_eff) = (self.final_drive.ratio, self.final_drive.efficiency);
         let b = self.bus.block_mut(SignalId(0), N_PLANT);
         b[Slot::engine_torque as usize] = eout.torque.0;
         b[Slot::engine_indicated as usize] = eout.indicated.0;
@@ -573,16 +573,12 @@ impl Vehicle {
         b[Slot::clutch_torque as usize] = t_clutch;
         // Torque out of the gearbox: the lumped coupling's output (less the gear's loss-map
         // drag) referred back through the final drive.
-        b[Slot::gb_out_torque as usize] = if g > 0 {
-            t_out / (fd_ratio * fd_eff)
-        } else {
-            0.0
-        };
+        b[Slot::gb_out_torque as usize] = if g > 0 { t_out * self.inv_fd } else { 0.0 };
         b[Slot::brake_torque as usize] = brake;
         b[Slot::retarder_torque as usize] = retarder;
         b[Slot::aero_force as usize] = f_aero;
         let v = self.driveline.speed(WHEEL) * self.wheel.radius_m;
-        let a = (v - self.last_speed) * (1.0 / h);
+        let a = (v - self.last_speed) * self.inv_h(h);
         self.last_speed = v;
         self.publish(v, a);
     }
@@ -645,6 +641,15 @@ impl Vehicle {
         }
         self.last_speed = v;
         self.publish(v, 0.0);
+    }
+
+    /// `1/h`, computed once per step size.
+    #[inline]
+    fn inv_h(&mut self, h: f64) -> f64 {
+        if self.step_inv.0 != h {
+            self.step_inv = (h, 1.0 / h);
+        }
+        self.step_inv.1
     }
 
     #[inline]
