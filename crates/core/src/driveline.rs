@@ -159,6 +159,8 @@ enum GMode {
 /// A chain of rotating bodies and its friction states: the integrated state of a driveline.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Driveline<const N: usize> {
+    /// The last step size and its inverse.
+    inv_h: (f64, f64),
     inertia: [f64; N],
     speed: [f64; N],
     angle: [f64; N],
@@ -228,6 +230,7 @@ impl<const N: usize> Driveline<N> {
     pub fn new(inertia: [f64; N]) -> Self {
         debug_assert!(N >= 1 && inertia.iter().all(|j| j.is_finite() && *j > 0.0));
         Self {
+            inv_h: (0.0, 0.0),
             inertia,
             speed: [0.0; N],
             angle: [0.0; N],
@@ -311,6 +314,10 @@ impl<const N: usize> Driveline<N> {
     /// As [`Driveline::step`], writing the result into `res` (no copy of the result).
     #[inline]
     pub fn step_into(&mut self, input: &StepInput<N>, h: f64, res: &mut StepResult<N>) {
+        if self.inv_h.0 != h {
+            self.inv_h = (h, 1.0 / h);
+        }
+        let inv_h = self.inv_h.1;
         let mut cmode = [CMode::Torque(0.0); N];
         let mut newly_locked = [false; N];
         for k in 0..N - 1 {
@@ -350,7 +357,7 @@ impl<const N: usize> Driveline<N> {
         let mut iterations = 0;
         for _ in 0..12 {
             iterations += 1;
-            self.solve_islands(input, h, &cmode, &gmode, &mut w_end, res);
+            self.solve_islands(input, inv_h, &cmode, &gmode, &mut w_end, res);
             let mut changed = false;
             for k in 0..N - 1 {
                 if let Coupling::Friction { kinetic, static_ } = input.couplings[k] {
@@ -466,7 +473,7 @@ impl<const N: usize> Driveline<N> {
     fn solve_islands(
         &self,
         input: &StepInput<N>,
-        h: f64,
+        inv_h: f64,
         cmode: &[CMode; N],
         gmode: &[GMode; N],
         w_end: &mut [f64; N],
@@ -496,7 +503,7 @@ impl<const N: usize> Driveline<N> {
             while b + 1 < n && matches!(cmode[b], CMode::Rigid { .. }) {
                 b += 1;
             }
-            self.solve_island(a, b, h, &f, cmode, gmode, w_end, res);
+            self.solve_island(a, b, inv_h, &f, cmode, gmode, w_end, res);
             a = b + 1;
         }
     }
@@ -507,7 +514,7 @@ impl<const N: usize> Driveline<N> {
         &self,
         a: usize,
         b: usize,
-        h: f64,
+        inv_h: f64,
         f: &[f64; N],
         cmode: &[CMode; N],
         gmode: &[GMode; N],
@@ -523,7 +530,6 @@ impl<const N: usize> Driveline<N> {
         }
         let pin = (a..b + 1).find(|&k| matches!(gmode[k], GMode::Pinned));
         // J_k/h once: the recursions below then multiply only.
-        let inv_h = 1.0 / h;
         let mut jh = [0.0; N];
         for k in a..b + 1 {
             jh[k] = self.inertia[k] * inv_h;
