@@ -470,22 +470,30 @@ impl Vehicle {
         }
         let brake_cap = self.brakes.capacity(NewtonMeters(brake_demand)).0;
 
-        let mut inp = StepInput::new();
-        inp.torque[ENGINE] = t_eng - t_aux;
-        inp.torque[WHEEL] = -(f_aero + f_grade) * r;
-        inp.ground_capacity[WHEEL] = brake_cap + roll_cap + gb_drag + axle_drag + ret_drag;
-        inp.ground_capacity[GB_IN] = ret_primary;
-        inp.couplings[0] = Coupling::Friction {
-            kinetic: cap_kin,
-            static_: cap_static,
-        };
-        inp.couplings[1] = if g > 0 {
+        let gear_coupling = if g > 0 {
             Coupling::Gear {
                 ratio: self.gearbox.ratio(g) * self.final_drive.ratio,
                 efficiency: self.gearbox.efficiency(g) * self.final_drive.efficiency,
             }
         } else {
             Coupling::Open
+        };
+        // Bodies: ENGINE, GB_IN, WHEEL; couplings: clutch, gear × axle (the last slot unused).
+        let inp = StepInput {
+            torque: [t_eng - t_aux, 0.0, -(f_aero + f_grade) * r],
+            ground_capacity: [
+                0.0,
+                ret_primary,
+                brake_cap + roll_cap + gb_drag + axle_drag + ret_drag,
+            ],
+            couplings: [
+                Coupling::Friction {
+                    kinetic: cap_kin,
+                    static_: cap_static,
+                },
+                gear_coupling,
+                Coupling::Open,
+            ],
         };
 
         // Integrate; speeds come back.
