@@ -346,6 +346,12 @@ impl Simulation {
     /// One fixed step (the documented step order; see `vehicle`).
     #[inline]
     pub fn step(&mut self) {
+        self.step_and_check();
+    }
+
+    /// One step; returns whether the run has finished with it.
+    #[inline]
+    fn step_and_check(&mut self) -> bool {
         let t = self.time();
         self.write_targets(t);
         self.vehicle.control(t, self.h);
@@ -357,13 +363,19 @@ impl Simulation {
         let t1 = self.time();
         self.vehicle.bus.set_time(t1);
         self.recorder.sample(&self.vehicle.bus, self.step, t1, end);
+        end
     }
 
     /// Runs `n` steps (or to the end of the run).
     pub fn advance(&mut self, n: u64) {
         let stop = self.step.saturating_add(n).min(self.total_steps);
-        while self.step < stop && !self.finished() {
-            self.step();
+        if self.finished() {
+            return;
+        }
+        while self.step < stop {
+            if self.step_and_check() {
+                break;
+            }
         }
     }
 

@@ -452,7 +452,7 @@ impl Vehicle {
             }
         }
         self.drag.left -= 1;
-        let d = self.drag;
+        let d = &self.drag;
         let gb_stage_loss = d.gb_stage_loss;
         let gb_drag = gb_stage_loss * self.gearbox_ratio_or_zero(g) * i_fd;
         let axle_drag = d.axle_drag;
