@@ -554,6 +554,25 @@ impl<const N: usize> Driveline<N> {
             }
             (out, dout, pattern)
         };
+        // The same pass recording each coupling's input and output torque with their
+        // derivatives in W, so a Newton step can be checked without a second pass.
+        let forward_lin = |w: f64, res: &mut StepResult<N>, lin: &mut [[f64; 4]; N]| {
+            let mut out = f[a] - jh[a] * (c[a] * w - speed[a]);
+            let mut dout = -jh[a] * c[a];
+            let mut pattern = 0u32;
+            for k in a + 1..b + 1 {
+                let (tin, slope) = transmit(cmode[k - 1], out);
+                if out < 0.0 {
+                    pattern |= 1 << k;
+                }
+                res.coupling_in[k - 1] = out;
+                res.coupling_out[k - 1] = tin;
+                lin[k - 1] = [out, dout, tin, slope * dout];
+                dout = slope * dout - jh[k] * c[k];
+                out = f[k] + tin - jh[k] * (c[k] * w - speed[k]);
+            }
+            (out, dout, pattern)
+        };
         let w = if let Some(p) = pin {
             // Held at rest: W = 0; the ground reaction at the pinned body closes the balance.
             let w = 0.0;
@@ -599,8 +618,32 @@ impl<const N: usize> Driveline<N> {
             // Safeguarded Newton on the piecewise-linear, decreasing residual.
             let mut w = speed[a];
             let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-            let (mut r, mut dr, mut pattern) = forward(w, res);
-            for _ in 0..30 {
+            let mut lin = [[0.0; 4]; N];
+            let (mut r, mut dr, mut pattern) = forward_lin(w, res, &mut lin);
+            // First step, checked without a second pass: within the start's power-flow
+            // pattern the residual and every coupling torque are linear in W, so if each
+            // coupling torque keeps its sign at the Newton point, that point is the root and
+            // its torques follow by the same linear law.
+            let mut solved = r == 0.0;
+            if !solved && dr < 0.0 {
+                let dw = -r / dr;
+                let mut p1 = 0u32;
+                for k in a + 1..b + 1 {
+                    if lin[k - 1][0] + lin[k - 1][1] * dw < 0.0 {
+                        p1 |= 1 << k;
+                    }
+                }
+                if p1 == pattern {
+                    for k in a + 1..b + 1 {
+                        let [t_in, d_in, t_out, d_out] = lin[k - 1];
+                        res.coupling_in[k - 1] = t_in + d_in * dw;
+                        res.coupling_out[k - 1] = t_out + d_out * dw;
+                    }
+                    w += dw;
+                    solved = true;
+                }
+            }
+            for _ in 0..if solved { 0 } else { 30 } {
                 if r == 0.0 {
                     break;
                 }
