@@ -535,28 +535,12 @@ impl<const N: usize> Driveline<N> {
             jh[k] = self.inertia[k] * inv_h;
         }
         let speed = &self.speed;
-        // Residual at the island's end for a trial W, with slope; fills coupling torques.
-        // Also returns the power-flow direction of each gear as a bit pattern: within one
-        // pattern the residual is linear, so one Newton step from it is exact.
-        let forward = |w: f64, res: &mut StepResult<N>| -> (f64, f64, u32) {
-            let mut out = f[a] - jh[a] * (c[a] * w - speed[a]);
-            let mut dout = -jh[a] * c[a];
-            let mut pattern = 0u32;
-            for k in a + 1..b + 1 {
-                let (tin, slope) = transmit(cmode[k - 1], out);
-                if out < 0.0 {
-                    pattern |= 1 << k;
-                }
-                res.coupling_in[k - 1] = out;
-                res.coupling_out[k - 1] = tin;
-                dout = slope * dout - jh[k] * c[k];
-                out = f[k] + tin - jh[k] * (c[k] * w - speed[k]);
-            }
-            (out, dout, pattern)
-        };
-        // The same pass recording each coupling's input and output torque with their
-        // derivatives in W, so a Newton step can be checked without a second pass.
-        let forward_lin = |w: f64, res: &mut StepResult<N>, lin: &mut [[f64; 4]; N]| {
+        // Residual at the island's end for a trial W, with slope; fills coupling torques and
+        // records each coupling's input and output torque with their derivatives in W (so a
+        // Newton step can be checked without a second pass). Also returns the power-flow
+        // direction of each gear as a bit pattern: within one pattern the residual is linear,
+        // so one Newton step from it is exact.
+        let forward = |w: f64, res: &mut StepResult<N>, lin: &mut [[f64; 4]; N]| {
             let mut out = f[a] - jh[a] * (c[a] * w - speed[a]);
             let mut dout = -jh[a] * c[a];
             let mut pattern = 0u32;
@@ -619,7 +603,7 @@ impl<const N: usize> Driveline<N> {
             let mut w = speed[a];
             let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
             let mut lin = [[0.0; 4]; N];
-            let (mut r, mut dr, mut pattern) = forward_lin(w, res, &mut lin);
+            let (mut r, mut dr, mut pattern) = forward(w, res, &mut lin);
             // First step, checked without a second pass: within the start's power-flow
             // pattern the residual and every coupling torque are linear in W, so if each
             // coupling torque keeps its sign at the Newton point, that point is the root and
@@ -657,14 +641,14 @@ impl<const N: usize> Driveline<N> {
                     // The step is below rounding: `w` is the root to machine precision (and
                     // may sit on a bracket end, where a bisection would wander off it).
                     w = newton;
-                    forward(w, res);
+                    forward(w, res, &mut lin);
                     break;
                 }
                 // Newton inside the bracket; bisection otherwise. Only a Newton step that
                 // stays within one power-flow pattern is exact (the residual is linear there).
                 let bisect = !(newton > lo && newton < hi) && lo.is_finite() && hi.is_finite();
                 let next = if bisect { 0.5 * (lo + hi) } else { newton };
-                let (r2, dr2, p2) = forward(next, res);
+                let (r2, dr2, p2) = forward(next, res, &mut lin);
                 let converged = !bisect && p2 == pattern;
                 w = next;
                 (r, dr, pattern) = (r2, dr2, p2);
