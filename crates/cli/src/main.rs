@@ -765,7 +765,7 @@ fn list(what: ListWhat, vehicle: &str) -> Res {
             .for_each(|(n, d, _)| println!("{n:<20} {d}")),
         ListWhat::Scenarios => SCENARIOS.iter().for_each(|(n, d)| println!("{n:<20} {d}")),
         ListWhat::Signals => {
-            let params = vehicle_file::load_vehicle(vehicle)?;
+            let params = load_vehicle(vehicle, None, None)?;
             let v = Vehicle::build(&params)?;
             for s in v.registry.specs() {
                 println!(

@@ -99,3 +99,6 @@ pub const TRUCK_VACC: &[u8] = include_bytes!("../../../data/vecto-source/Truck.v
 
 /// VECTO's declaration segment table (`SegmentTable.csv`, VECTO 3.0.1, EUPL).
 pub const SEGMENT_TABLE: &str = include_str!("../../../data/vecto-source/SegmentTable.csv");
+
+/// VECTO's declaration torque build-up time constants (`PT1.csv`, EUPL).
+pub const DECLARATION_PT1: &str = include_str!("../../../data/vecto-source/PT1.csv");

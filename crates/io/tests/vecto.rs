@@ -232,6 +232,28 @@ fn coach_component_files_are_checked() {
     assert!(e.contains("24t Coach.vveh") && e.contains("CdA"), "{e}");
 }
 
+/// A full-load file without PT1 takes VECTO's declaration PT1 table (embedded `PT1.csv`).
+#[test]
+fn missing_pt1_comes_from_the_declaration_table() {
+    let tmp = broken_copy("40t Long Haul Truck", "40t_Long_Haul_Truck.vfld", |t| {
+        t.lines()
+            .map(|l| l.rsplit_once(',').map(|(a, _)| a).unwrap_or(l).to_string())
+            .collect::<Vec<_>>()
+            .join("\n")
+    });
+    let imp = import_job(
+        &tmp.path().join("40t_Long_Haul_Truck.vecto"),
+        &opts("long_haul", "t"),
+    )
+    .unwrap();
+    let b = &imp.params.engine.torque_build_up;
+    let at = |n: f64| b.time_constant_s[b.speed_rpm.iter().position(|x| *x == n).unwrap()];
+    // PT1.csv: 1000 rpm 0.58 s, 1200 rpm 0.53 s; 1400 rpm 0.46 s; 560 rpm between 400 and 800.
+    assert_eq!((at(1000.0), at(1200.0), at(1400.0)), (0.58, 0.53, 0.46));
+    assert!((at(560.0) - 0.47 * 160.0 / 400.0).abs() < 1e-12);
+    assert!(imp.notes.iter().any(|n| n.contains("PT1.csv")));
+}
+
 /// Torque-converter gearboxes are read (the converter file too), and the import says why it
 /// stops rather than drive a different gearbox.
 #[test]

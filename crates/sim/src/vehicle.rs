@@ -15,9 +15,9 @@
 //! carried on the previous step) and a secondary retarder's idle loss and braking, each referred
 //! to the wheel body through its ratio (`T_wheel = T_loss·i` for a loss at a shaft turning `i`
 //! times faster); a primary retarder drags body 1. These maps are quasi-static bench data:
-//! they are evaluated at 100 Hz (and at once on a gear change) and held in between. Applied as ground friction they never drive
-//! the vehicle, and their work is split from the other ground friction by capacity share, so
-//! the audit still closes exactly.
+//! they are evaluated at 100 Hz (and at once on a gear change) and held in between. Applied as
+//! ground friction they never drive the vehicle, and their work is split from the other ground
+//! friction by capacity share, so the audit still closes exactly.
 //! Rotating masses reach the vehicle through the solver's reflected inertias. A gear engages
 //! as a synchroniser impact (`Driveline::engage`), charged to the gearbox.
 //!

@@ -61,9 +61,13 @@ use drivelab_models::wheel::WheelParams;
 use drivelab_sim::vehicle::FuelParams;
 use drivelab_sim::VehicleParams;
 
+use drivelab_core::table::{Extrapolation, Table1D};
+
 use super::curves::{self, FullLoad};
 use super::json::{self, file_ref};
+use super::table::{self, Col};
 use super::{fuel_map, segment};
+use crate::embedded;
 use crate::error::IoError;
 
 /// What to import for.
@@ -146,7 +150,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
         Some(p) => p.clone(),
         None => {
             notes.push("PT1: none in the full-load file; VECTO's declaration PT1.csv used".into());
-            declaration_pt1(&fld.speed_rpm)
+            declaration_pt1(&fld.speed_rpm)?
         }
     };
     let n_top = *fld.speed_rpm.last().unwrap_or(&2500.0);
@@ -475,7 +479,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
     // Controllers and the parts VECTO does not declare.
     let max_step = ratios.windows(2).map(|w| w[0] / w[1]).fold(1.0, f64::max);
     let (up, down, up_fl, down_fl) =
-        shift_speeds(&fld, eng.idling_speed, polygon.as_ref(), t_max, max_step);
+        shift_speeds(&fld, eng.idling_speed, polygon.as_ref(), t_max, max_step)?;
     let start_gear = start_gear(
         &ratios,
         gbx.gears[0].ratio,
@@ -485,7 +489,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
         &fld,
         eng.idling_speed,
         &gbx,
-    );
+    )?;
     notes.push(format!(
         "shift speeds: up {up} / {up_fl} rpm, down {down} / {down_fl} rpm at part / full load ({}), start gear {start_gear} (VECTO's start rule) [dl]",
         if polygon.is_some() {
@@ -670,26 +674,34 @@ pub fn slug(s: &str) -> String {
     out.trim_end_matches('-').to_string()
 }
 
-/// VECTO's declaration PT1 (`PT1.csv`) at `speeds`.
-fn declaration_pt1(speeds: &[f64]) -> Vec<f64> {
-    const N: [f64; 10] = [
-        400.0, 800.0, 1000.0, 1200.0, 1400.0, 1500.0, 1750.0, 1800.0, 2000.0, 2500.0,
-    ];
-    const T: [f64; 10] = [0.0, 0.47, 0.58, 0.53, 0.46, 0.43, 0.22, 0.2, 0.11, 0.11];
-    speeds
-        .iter()
-        .map(|&n| {
-            let i = N.partition_point(|x| *x <= n).clamp(1, N.len() - 1);
-            let f = ((n - N[i - 1]) / (N[i] - N[i - 1])).clamp(0.0, 1.0);
-            T[i - 1] + f * (T[i] - T[i - 1])
-        })
-        .collect()
+/// A curve read from `source`, evaluated at `x` (linear, held at the ends).
+fn at(xs: &[f64], ys: &[f64], x: f64, source: &str) -> Result<f64, IoError> {
+    let t = Table1D::new(source, xs.to_vec(), ys.to_vec(), Extrapolation::Clamp)
+        .map_err(|e| IoError::content(source, e.to_string()))?;
+    Ok(t.eval(x))
 }
 
-fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
-    let i = xs.partition_point(|v| *v <= x).clamp(1, xs.len() - 1);
-    let f = ((x - xs[i - 1]) / (xs[i] - xs[i - 1])).clamp(0.0, 1.0);
-    ys[i - 1] + f * (ys[i] - ys[i - 1])
+/// VECTO's declaration PT1 (embedded `PT1.csv`) at `speeds`.
+fn declaration_pt1(speeds: &[f64]) -> Result<Vec<f64>, IoError> {
+    let cols = [
+        Col {
+            name: "engine speed",
+            aliases: &["rpm", "n"],
+            units: table::RPM,
+            required: true,
+        },
+        Col {
+            name: "PT1",
+            aliases: &["pt1"],
+            units: table::SECONDS,
+            required: true,
+        },
+    ];
+    let t = table::read(embedded::DECLARATION_PT1, "PT1.csv", &cols)?;
+    speeds
+        .iter()
+        .map(|&n| at(t.col(0), t.col(1), n, "PT1.csv"))
+        .collect()
 }
 
 /// Upshift and downshift engine speeds at part and at full load, rpm:
@@ -700,14 +712,18 @@ fn shift_speeds(
     polygon: Option<&curves::ShiftPolygon>,
     t_max: f64,
     max_step: f64,
-) -> (f64, f64, f64, f64) {
+) -> Result<(f64, f64, f64, f64), IoError> {
     let (up, down, up1, down1) = match polygon {
-        Some(p) => (
-            interp(&p.torque_nm, &p.up_rpm, 0.5 * t_max),
-            interp(&p.torque_nm, &p.down_rpm, 0.5 * t_max),
-            interp(&p.torque_nm, &p.up_rpm, t_max),
-            interp(&p.torque_nm, &p.down_rpm, t_max),
-        ),
+        Some(p) => {
+            let up = |t| at(&p.torque_nm, &p.up_rpm, t, "shift polygon");
+            let down = |t| at(&p.torque_nm, &p.down_rpm, t, "shift polygon");
+            (
+                up(0.5 * t_max)?,
+                down(0.5 * t_max)?,
+                up(t_max)?,
+                down(t_max)?,
+            )
+        }
         None => {
             let (ns, ts) = (&fld.speed_rpm, &fld.full_load_nm);
             let plateau_end = ns
@@ -745,7 +761,7 @@ fn shift_speeds(
     // controller's 100 rpm margin) even across the widest ratio step.
     let down1 = down1.min(up1 / max_step - 100.0).max(down).round();
     let up1 = up1.max(down1 + 300.0);
-    (up, down, up1, down1)
+    Ok((up, down, up1, down1))
 }
 
 /// VECTO's start-gear rule: the highest gear in which the engine reaches idle speed at the
@@ -760,9 +776,9 @@ fn start_gear(
     fld: &FullLoad,
     idle: f64,
     gbx: &json::Gearbox,
-) -> usize {
+) -> Result<usize, IoError> {
     let f_wheel = mass * (gbx.start_acc + rrc * G);
-    let t_idle = interp(&fld.speed_rpm, &fld.full_load_nm, idle);
+    let t_idle = at(&fld.speed_rpm, &fld.full_load_nm, idle, "full-load curve")?;
     let mut best = 1;
     for (k, &i) in ratios.iter().enumerate() {
         let n_at_start = gbx.start_speed / radius * i * axle * 60.0 / (2.0 * std::f64::consts::PI);
@@ -771,7 +787,7 @@ fn start_gear(
             best = k + 1;
         }
     }
-    best
+    Ok(best)
 }
 
 /// Constant auxiliary power for a mission, W [dl].
