@@ -134,6 +134,14 @@ fn broken_copy(dir: &str, file: &str, edit: impl Fn(&str) -> String) -> tempfile
     tmp
 }
 
+/// The table without its last column.
+fn drop_last_column(t: &str) -> String {
+    t.lines()
+        .map(|l| l.rsplit_once(',').map(|(a, _)| a).unwrap_or(l))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 fn import_broken(dir: &str, job: &str, file: &str, edit: impl Fn(&str) -> String) -> String {
     let tmp = broken_copy(dir, file, edit);
     let e: IoError = import_job(&tmp.path().join(job), &opts("long_haul", "t")).unwrap_err();
@@ -145,11 +153,7 @@ fn malformed_copies_are_refused_with_file_and_line() {
     let (d, j) = ("40t Long Haul Truck", "40t_Long_Haul_Truck.vecto");
     // Missing column.
     let e = import_broken(d, j, "40t_Long_Haul_Truck.vfld", |t| {
-        t.lines()
-            .map(|l| l.rsplit_once(',').map(|(a, _)| a).unwrap_or(l).to_string())
-            .map(|l| l.rsplit_once(',').map(|(a, _)| a.to_string()).unwrap_or(l))
-            .collect::<Vec<_>>()
-            .join("\n")
+        drop_last_column(&drop_last_column(t))
     });
     assert!(
         e.contains("40t_Long_Haul_Truck.vfld:1:") && e.contains("drag torque"),
@@ -235,12 +239,11 @@ fn coach_component_files_are_checked() {
 /// A full-load file without PT1 takes VECTO's declaration PT1 table (embedded `PT1.csv`).
 #[test]
 fn missing_pt1_comes_from_the_declaration_table() {
-    let tmp = broken_copy("40t Long Haul Truck", "40t_Long_Haul_Truck.vfld", |t| {
-        t.lines()
-            .map(|l| l.rsplit_once(',').map(|(a, _)| a).unwrap_or(l).to_string())
-            .collect::<Vec<_>>()
-            .join("\n")
-    });
+    let tmp = broken_copy(
+        "40t Long Haul Truck",
+        "40t_Long_Haul_Truck.vfld",
+        drop_last_column,
+    );
     let imp = import_job(
         &tmp.path().join("40t_Long_Haul_Truck.vecto"),
         &opts("long_haul", "t"),
