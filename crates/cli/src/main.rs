@@ -10,6 +10,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 mod fmu;
 mod hils;
 mod realtime;
+mod run_row;
 mod serve;
 mod verify;
 mod whtc;
@@ -679,7 +680,6 @@ pub(crate) fn execute(
     watch: Watch,
 ) -> Result<Executed, Box<dyn std::error::Error>> {
     let a = &with_scenario_file(a)?;
-    let catalog = drivelab_io::catalog::Catalog::open(&a.workspace)?;
     let prepared = prepare(a);
     let label = if a.scenario != "drive-cycle" {
         a.scenario.clone()
@@ -695,38 +695,41 @@ pub(crate) fn execute(
         .map(|(p, _)| p.name.clone())
         .unwrap_or_else(|_| a.vehicle.clone());
     let settings = run_settings(a);
-    let id = match catalog_id {
-        Some(id) => id,
-        None => catalog.start(&drivelab_io::catalog::NewRun {
-            source: if source == Source::Ui { "ui" } else { "cli" },
-            vehicle: &vehicle_name,
-            scenario: &a.scenario,
-            cycle: if a.scenario == "drive-cycle" {
-                &label
-            } else {
-                ""
+    let row = match catalog_id {
+        Some(id) => run_row::RunRow::existing(&a.workspace, id),
+        None => run_row::RunRow::start(
+            &a.workspace,
+            &drivelab_io::catalog::NewRun {
+                source: if source == Source::Ui { "ui" } else { "cli" },
+                vehicle: &vehicle_name,
+                scenario: &a.scenario,
+                cycle: if a.scenario == "drive-cycle" {
+                    &label
+                } else {
+                    ""
+                },
+                settings: &settings,
+                dir: &a
+                    .out
+                    .clone()
+                    .unwrap_or_else(|| a.workspace.join(format!("{vehicle_name}-{label}"))),
             },
-            settings: &settings,
-            dir: &a
-                .out
-                .clone()
-                .unwrap_or_else(|| a.workspace.join(format!("{vehicle_name}-{label}"))),
-        })?,
+        ),
     };
     let out = match (&a.out, source) {
         (Some(o), _) => o.clone(),
         (None, Source::Cli) => a.workspace.join(format!("{vehicle_name}-{label}")),
-        (None, Source::Ui) => a
-            .workspace
-            .join("runs")
-            .join(format!("{id}-{vehicle_name}-{label}")),
+        (None, Source::Ui) => a.workspace.join("runs").join(format!(
+            "{}-{vehicle_name}-{label}",
+            row.id().unwrap_or_default()
+        )),
     };
-    catalog.set_dir(id, &out)?;
+    row.set_dir(&out);
     let result = prepared.and_then(|(params, cfg)| finish_run(a, &params, &cfg, &out, watch));
     match &result {
-        Ok(e) => catalog.done(id, &headline(&e.json))?,
-        Err(e) if e.is::<Cancelled>() => catalog.cancelled(id)?,
-        Err(e) => catalog.failed(id, &e.to_string())?,
+        Ok(e) => row.done(&headline(&e.json)),
+        Err(e) if e.is::<Cancelled>() => row.cancelled(),
+        Err(e) => row.failed(&e.to_string()),
     }
     result
 }

@@ -118,22 +118,31 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
         a.workspace
             .join(format!("{}-{}-realtime", params.name, cycle.name))
     });
-    let catalog = drivelab_io::catalog::Catalog::open(&a.workspace)?;
-    let id = catalog.start(&drivelab_io::catalog::NewRun {
-        source: "cli",
-        vehicle: &params.name,
-        scenario: "realtime",
-        cycle: &cycle.name,
-        settings: &serde_json::json!({
-            "vehicle": a.vehicle, "cycle": a.cycle, "duration_s": a.duration_s,
-            "step_ms": a.step_ms, "interface": a.interface, "overrides": a.overrides,
-            "record": a.record, "record_hz": a.record_hz,
-        }),
-        dir: &out,
-    })?;
+    let row = crate::run_row::RunRow::start(
+        &a.workspace,
+        &drivelab_io::catalog::NewRun {
+            source: "cli",
+            vehicle: &params.name,
+            scenario: "realtime",
+            cycle: &cycle.name,
+            settings: &serde_json::json!({
+                "vehicle": a.vehicle, "cycle": a.cycle, "duration_s": a.duration_s,
+                "step_ms": a.step_ms, "interface": a.interface, "overrides": a.overrides,
+                "record": a.record, "record_hz": a.record_hz,
+            }),
+            dir: &out,
+        },
+    );
     let dashboard = match a.live_port {
         None => None,
         Some(port) => {
+            let (Some(catalog), Some(id)) = (row.catalog(), row.id()) else {
+                return Err(format!(
+                    "--live-port: the live dashboard needs the run catalog of {}, which could not be written",
+                    a.workspace.display()
+                )
+                .into());
+            };
             let state = Arc::new(crate::serve::AppState {
                 workspace: std::fs::canonicalize(&a.workspace)
                     .map_err(|e| format!("{}: {e}", a.workspace.display()))?,
@@ -209,8 +218,8 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
     });
     let saved = save_outputs(&out, &json, &summary, &r.trace, &params);
     match &saved {
-        Ok(()) => catalog.done(id, &crate::headline(&json))?,
-        Err(e) => catalog.failed(id, &e.to_string())?,
+        Ok(()) => row.done(&crate::headline(&json)),
+        Err(e) => row.failed(&e.to_string()),
     }
     if let Some(l) = &dashboard {
         l.finish(if saved.is_ok() { "done" } else { "failed" }, "");

@@ -9,12 +9,20 @@
 //! reads the catalog next sees that its process is gone and marks it `interrupted` — so a run
 //! is never listed as done without its results, and never stays "running" forever.
 //!
-//! SQLite in WAL mode with a busy timeout: the CLI and the server write the same catalog at
-//! the same time. Times are UTC, RFC 3339, from SQLite's own clock.
+//! # Contention
+//! The CLI, many parallel CLI runs and the server write the same catalog at the same time.
+//! SQLite in WAL mode serialises writers; the file is switched to WAL and its schema created
+//! once, when a process opens the catalog (not on every connection). Every write runs in a
+//! `BEGIN IMMEDIATE` transaction — it takes the write lock up front, so the busy timeout
+//! applies (a deferred transaction that upgrades a read lock gets `SQLITE_BUSY` at once) — and
+//! an operation that still finds the file busy is retried with back-off for up to 30 s in all
+//! ([`busy_budget_ms`]). Whoever calls a write decides what a failure means: a run goes on and
+//! keeps its results without its row (`drivelab run` warns), the web UI reports the error.
+//! Times are UTC, RFC 3339, from SQLite's own clock.
 
 use std::path::{Path, PathBuf};
 
-use rusqlite::{params, Connection, OptionalExtension};
+use rusqlite::{params, Connection, ErrorCode, OptionalExtension, TransactionBehavior};
 use serde::Serialize;
 
 /// One row of the catalog.
@@ -63,6 +71,52 @@ fn err(path: &Path, e: rusqlite::Error) -> String {
     format!("{}: {e}", path.display())
 }
 
+/// How long a catalog operation waits for a busy file in all, ms: 30 s, or
+/// `DRIVELAB_CATALOG_BUSY_MS` (read once per process; tests shorten it).
+pub fn busy_budget_ms() -> u64 {
+    static BUDGET: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    *BUDGET.get_or_init(|| {
+        std::env::var("DRIVELAB_CATALOG_BUSY_MS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(30_000)
+    })
+}
+
+/// Whether an error is the file being locked by another connection (worth a retry).
+fn is_busy(e: &rusqlite::Error) -> bool {
+    matches!(
+        e.sqlite_error_code(),
+        Some(ErrorCode::DatabaseBusy | ErrorCode::DatabaseLocked)
+    )
+}
+
+/// Busy timeout of one attempt: a quarter of the budget, at most 5 s.
+fn attempt_timeout() -> std::time::Duration {
+    std::time::Duration::from_millis((busy_budget_ms() / 4).clamp(1, 5_000))
+}
+
+/// Runs `f` until it does not fail with a busy file or the budget ([`busy_budget_ms`]) is
+/// spent, with a growing, jittered pause between attempts (so competing writers do not retry
+/// in step). Some of SQLite's busy cases (a WAL being recovered, a read lock that cannot be
+/// upgraded) return at once without waiting for the busy timeout; this covers them too.
+fn retry<T>(mut f: impl FnMut() -> rusqlite::Result<T>) -> rusqlite::Result<T> {
+    let start = std::time::Instant::now();
+    let budget = std::time::Duration::from_millis(busy_budget_ms());
+    let mut attempt: u32 = 0;
+    loop {
+        match f() {
+            Err(e) if is_busy(&e) && start.elapsed() < budget => {
+                attempt += 1;
+                let jitter = (std::process::id() as u64 * 7919 + attempt as u64 * 104_729) % 97;
+                let pause = std::time::Duration::from_millis(20 * (1 << attempt.min(6)) + jitter);
+                std::thread::sleep(pause.min(budget.saturating_sub(start.elapsed())));
+            }
+            r => return r,
+        }
+    }
+}
+
 /// Whether process `pid` is alive on this machine.
 fn alive(pid: i64) -> bool {
     if pid <= 0 {
@@ -108,8 +162,18 @@ impl Catalog {
         let c = Self {
             path: workspace.join("catalog.sqlite"),
         };
-        let conn = c.connect()?;
-        conn.execute_batch(SCHEMA).map_err(|e| err(&c.path, e))?;
+        // Once per process: WAL (a persistent property of the file) and the schema.
+        retry(|| {
+            let mut conn = c.raw_connect()?;
+            let mode: String = conn.query_row("PRAGMA journal_mode", [], |r| r.get(0))?;
+            if !mode.eq_ignore_ascii_case("wal") {
+                conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get::<_, String>(0))?;
+            }
+            let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
+            tx.execute_batch(SCHEMA)?;
+            tx.commit()
+        })
+        .map_err(|e| err(&c.path, e))?;
         Ok(c)
     }
 
@@ -117,53 +181,68 @@ impl Catalog {
         &self.path
     }
 
-    fn connect(&self) -> Result<Connection, String> {
-        let conn = Connection::open(&self.path).map_err(|e| err(&self.path, e))?;
-        conn.busy_timeout(std::time::Duration::from_secs(10))
-            .map_err(|e| err(&self.path, e))?;
-        conn.pragma_update(None, "journal_mode", "WAL")
-            .map_err(|e| err(&self.path, e))?;
+    fn raw_connect(&self) -> rusqlite::Result<Connection> {
+        let conn = Connection::open(&self.path)?;
+        conn.busy_timeout(attempt_timeout())?;
         Ok(conn)
+    }
+
+    #[cfg(test)]
+    fn connect(&self) -> Result<Connection, String> {
+        retry(|| self.raw_connect()).map_err(|e| err(&self.path, e))
+    }
+
+    /// Runs `f` in one `BEGIN IMMEDIATE` transaction, retried while the file is busy.
+    fn write<T>(
+        &self,
+        mut f: impl FnMut(&rusqlite::Transaction) -> rusqlite::Result<T>,
+    ) -> Result<T, String> {
+        retry(|| {
+            let mut conn = self.raw_connect()?;
+            let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
+            let v = f(&tx)?;
+            tx.commit()?;
+            Ok(v)
+        })
+        .map_err(|e| err(&self.path, e))
     }
 
     /// Registers a run as `running` by this process; returns its id. A CLI run replaces the
     /// rows of earlier runs that wrote the same folder (their files are being overwritten).
     pub fn start(&self, r: &NewRun) -> Result<i64, String> {
-        let conn = self.connect()?;
         let dir = r.dir.display().to_string();
-        if r.source == "cli" {
-            conn.execute(
-                "DELETE FROM runs WHERE dir = ?1 AND status != 'running'",
-                [&dir],
-            )
-            .map_err(|e| err(&self.path, e))?;
-        }
-        conn.execute(
-            "INSERT INTO runs (source, vehicle, scenario, cycle, settings, status, dir, pid)
-             VALUES (?1, ?2, ?3, ?4, ?5, 'running', ?6, ?7)",
-            params![
-                r.source,
-                r.vehicle,
-                r.scenario,
-                r.cycle,
-                r.settings.to_string(),
-                dir,
-                std::process::id() as i64
-            ],
-        )
-        .map_err(|e| err(&self.path, e))?;
-        Ok(conn.last_insert_rowid())
+        let settings = r.settings.to_string();
+        self.write(|tx| {
+            if r.source == "cli" {
+                tx.execute(
+                    "DELETE FROM runs WHERE dir = ?1 AND status != 'running'",
+                    [&dir],
+                )?;
+            }
+            tx.execute(
+                "INSERT INTO runs (source, vehicle, scenario, cycle, settings, status, dir, pid)
+                 VALUES (?1, ?2, ?3, ?4, ?5, 'running', ?6, ?7)",
+                params![
+                    r.source,
+                    r.vehicle,
+                    r.scenario,
+                    r.cycle,
+                    settings,
+                    dir,
+                    std::process::id() as i64
+                ],
+            )?;
+            Ok(tx.last_insert_rowid())
+        })
     }
 
     /// Sets the folder of run `id` (UI runs learn it from their id).
     pub fn set_dir(&self, id: i64, dir: &Path) -> Result<(), String> {
-        self.connect()?
-            .execute(
-                "UPDATE runs SET dir = ?2 WHERE id = ?1",
-                params![id, dir.display().to_string()],
-            )
-            .map_err(|e| err(&self.path, e))?;
-        Ok(())
+        let dir = dir.display().to_string();
+        self.write(|tx| {
+            tx.execute("UPDATE runs SET dir = ?2 WHERE id = ?1", params![id, dir])
+                .map(|_| ())
+        })
     }
 
     fn finish(
@@ -173,14 +252,15 @@ impl Catalog {
         metrics: &serde_json::Value,
         message: &str,
     ) -> Result<(), String> {
-        self.connect()?
-            .execute(
+        let metrics = metrics.to_string();
+        self.write(|tx| {
+            tx.execute(
                 "UPDATE runs SET status = ?2, metrics = ?3, message = ?4,
                  finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
-                params![id, status, metrics.to_string(), message],
+                params![id, status, metrics, message],
             )
-            .map_err(|e| err(&self.path, e))?;
-        Ok(())
+            .map(|_| ())
+        })
     }
 
     /// The run finished and its files are written.
@@ -203,29 +283,31 @@ impl Catalog {
 
     /// Marks `running` rows whose process is gone as `interrupted`; returns how many.
     pub fn sweep(&self) -> Result<usize, String> {
-        let conn = self.connect()?;
-        let mut stmt = conn
-            .prepare("SELECT id, pid FROM runs WHERE status = 'running'")
-            .map_err(|e| err(&self.path, e))?;
-        let rows: Vec<(i64, i64)> = stmt
-            .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
-            .map_err(|e| err(&self.path, e))?
-            .collect::<Result<_, _>>()
-            .map_err(|e| err(&self.path, e))?;
-        let mut n = 0;
-        for (id, pid) in rows {
-            if !alive(pid) {
-                conn.execute(
+        let rows: Vec<(i64, i64)> = retry(|| {
+            let conn = self.raw_connect()?;
+            let mut stmt = conn.prepare("SELECT id, pid FROM runs WHERE status = 'running'")?;
+            let rows = stmt
+                .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+                .collect::<Result<_, _>>();
+            rows
+        })
+        .map_err(|e| err(&self.path, e))?;
+        let dead: Vec<(i64, i64)> = rows.into_iter().filter(|(_, pid)| !alive(*pid)).collect();
+        if dead.is_empty() {
+            return Ok(0);
+        }
+        self.write(|tx| {
+            let mut n = 0;
+            for (id, pid) in &dead {
+                n += tx.execute(
                     "UPDATE runs SET status = 'interrupted', message = ?2,
                      finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
                      WHERE id = ?1 AND status = 'running'",
                     params![id, format!("process {pid} ended before the run finished")],
-                )
-                .map_err(|e| err(&self.path, e))?;
-                n += 1;
+                )?;
             }
-        }
-        Ok(n)
+            Ok(n)
+        })
     }
 
     fn row(r: &rusqlite::Row) -> rusqlite::Result<Run> {
@@ -251,40 +333,38 @@ impl Catalog {
     /// Every run, newest first (after a sweep).
     pub fn list(&self) -> Result<Vec<Run>, String> {
         self.sweep()?;
-        let conn = self.connect()?;
-        let mut stmt = conn
-            .prepare(&format!(
+        retry(|| {
+            let conn = self.raw_connect()?;
+            let mut stmt = conn.prepare(&format!(
                 "SELECT {} FROM runs ORDER BY id DESC",
                 Self::COLUMNS
-            ))
-            .map_err(|e| err(&self.path, e))?;
-        let rows = stmt
-            .query_map([], Self::row)
-            .map_err(|e| err(&self.path, e))?
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| err(&self.path, e))?;
-        Ok(rows)
+            ))?;
+            let rows = stmt
+                .query_map([], Self::row)?
+                .collect::<Result<Vec<_>, _>>();
+            rows
+        })
+        .map_err(|e| err(&self.path, e))
     }
 
     /// One run, if it exists (after a sweep).
     pub fn get(&self, id: i64) -> Result<Option<Run>, String> {
         self.sweep()?;
-        self.connect()?
-            .query_row(
-                &format!("SELECT {} FROM runs WHERE id = ?1", Self::COLUMNS),
-                [id],
-                Self::row,
-            )
-            .optional()
-            .map_err(|e| err(&self.path, e))
+        retry(|| {
+            self.raw_connect()?
+                .query_row(
+                    &format!("SELECT {} FROM runs WHERE id = ?1", Self::COLUMNS),
+                    [id],
+                    Self::row,
+                )
+                .optional()
+        })
+        .map_err(|e| err(&self.path, e))
     }
 
     /// Removes a run's row (its folder is the caller's to remove); false if there was none.
     pub fn delete(&self, id: i64) -> Result<bool, String> {
-        let n = self
-            .connect()?
-            .execute("DELETE FROM runs WHERE id = ?1", [id])
-            .map_err(|e| err(&self.path, e))?;
+        let n = self.write(|tx| tx.execute("DELETE FROM runs WHERE id = ?1", [id]))?;
         Ok(n > 0)
     }
 }
@@ -302,6 +382,56 @@ mod tests {
             settings,
             dir,
         }
+    }
+
+    /// Many writers and readers on one catalog at once (each with its own `Catalog`, as separate
+    /// processes would have), with the CPUs loaded by spinning threads: no operation fails and
+    /// every run ends `done`.
+    #[test]
+    fn concurrent_writers_never_fail() {
+        let ws = tempfile::tempdir().unwrap();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let spinners: Vec<_> = (0..4)
+            .map(|_| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+                    }
+                    x
+                })
+            })
+            .collect();
+        let (writers, runs) = (12, 25);
+        let handles: Vec<_> = (0..writers)
+            .map(|w| {
+                let path = ws.path().to_path_buf();
+                std::thread::spawn(move || {
+                    let c = Catalog::open(&path).unwrap();
+                    let s = serde_json::json!({"writer": w});
+                    for k in 0..runs {
+                        let dir = path.join(format!("w{w}-{k}"));
+                        let id = c.start(&new_run(&dir, &s)).unwrap();
+                        c.set_dir(id, &dir).unwrap();
+                        c.done(id, &serde_json::json!({"k": k})).unwrap();
+                        if k % 5 == 0 {
+                            c.list().unwrap();
+                        }
+                    }
+                })
+            })
+            .collect();
+        for h in handles {
+            h.join().unwrap();
+        }
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for s in spinners {
+            s.join().unwrap();
+        }
+        let all = Catalog::open(ws.path()).unwrap().list().unwrap();
+        assert_eq!(all.len(), writers * runs);
+        assert!(all.iter().all(|r| r.status == "done"));
     }
 
     #[test]

@@ -1,10 +1,20 @@
 //! Helpers shared by the CLI's integration tests.
 #![allow(dead_code)] // each test file uses some of them
 
-/// The workspace (run catalog, default output folders) the tests' runs use, so that
-/// `cargo test` leaves nothing in the source tree.
+thread_local! {
+    /// The test's own workspace: the harness runs every test on a thread of its own, so this
+    /// is one temporary folder per test, removed when the test ends.
+    static WORKSPACE: tempfile::TempDir = tempfile::Builder::new()
+        .prefix("drivelab-test-ws-")
+        .tempdir()
+        .expect("a temporary workspace");
+}
+
+/// The workspace (run catalog, default output folders) of the calling test: its own, so tests
+/// running in parallel never share a catalog or a folder, and `cargo test` leaves nothing in
+/// the source tree.
 pub fn workspace() -> std::path::PathBuf {
-    std::env::temp_dir().join("drivelab-tests-workspace")
+    WORKSPACE.with(|w| w.path().to_path_buf())
 }
 
 use std::io::{Read, Write};
