@@ -10,6 +10,7 @@
 
 pub mod controller;
 pub mod driveline;
+pub mod drivetrain;
 pub mod error;
 pub mod lag;
 pub mod port;
