@@ -21,9 +21,19 @@
 //! `E_engine,pos − E_engine,neg + E_stored − E_battery,losses − E_machine,losses − E_electric aux
 //!  = E_aux + driveline + road + ΔE_kin + residual` (the machine's and starter's work cancel).
 //!
+//! **Roles, not names.** Every component declares its meters with a role — source, loss,
+//! storage, internal — and a key ([`drivelab_core::component::MeterSpec`]); the audit is
+//! `Σ sources − Σ losses − Σ Δstorage = residual` over whatever meters the vehicle has, so a new
+//! component's loss (a torque converter, a shift element, a compliant shaft) is in the audit,
+//! and in `energy_kwh` under its key, with no edit here. The keys above keep their places;
+//! `driveline_losses` sums the meters of the `driveline` group.
+//!
 //! The model charges each torque's work with the mid-step speed, so the balance closes to
 //! rounding; a residual above 0.1 % of the engine's positive work flags a modelling error.
 
+use std::collections::BTreeMap;
+
+use drivelab_core::component::{MeterSpec, Role};
 use drivelab_core::trace::Trace;
 use drivelab_core::units::J_PER_KWH;
 use serde::Serialize;
@@ -31,7 +41,7 @@ use serde::Serialize;
 use crate::delta;
 
 /// Energies over a run, kWh.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct EnergyAudit {
     /// Chemical energy of the fuel burnt (mass × lower heating value).
     pub fuel: f64,
@@ -44,7 +54,8 @@ pub struct EnergyAudit {
     pub gearbox: f64,
     pub final_drive: f64,
     pub retarder: f64,
-    /// Clutch + gearbox + final drive + retarder.
+    /// Every meter of the `driveline` group (clutch, gearbox, final drive, retarder, torque
+    /// converter, shift elements, shafts …).
     pub driveline_losses: f64,
     pub brakes: f64,
     pub aero: f64,
@@ -61,51 +72,73 @@ pub struct EnergyAudit {
     pub machine_losses: f64,
     /// Hybrids: net mechanical work of the machine (positive: it drove more than it braked).
     pub machine_work: f64,
-    /// Hybrids: electric auxiliaries (and the starter's own losses).
+    /// Hybrids: electric auxiliaries.
     pub electric_auxiliaries: f64,
+    /// The vehicle's other meters, by key (a torque converter's loss, a shaft's stored energy).
+    #[serde(flatten)]
+    pub other: BTreeMap<String, f64>,
     pub residual: f64,
 }
 
-/// Audits a trace that recorded the energy meters (`drivelab_sim::signals::ALWAYS_RECORDED`).
-pub fn energy_audit(trace: &Trace) -> EnergyAudit {
-    let k = |n: &str| delta(trace, n) / J_PER_KWH;
-    let mut a = EnergyAudit {
-        engine_positive: k("Engine_PositiveWork_J"),
-        engine_negative: k("Engine_NegativeWork_J"),
-        auxiliaries: k("Aux_Work_J"),
-        clutch: k("Clutch_Loss_J"),
-        gearbox: k("Gearbox_Loss_J"),
-        final_drive: k("FinalDrive_Loss_J"),
-        retarder: k("Retarder_Loss_J"),
-        brakes: k("Brakes_Work_J"),
-        aero: k("Chassis_AeroWork_J"),
-        rolling: k("Chassis_RollingWork_J"),
-        grade: k("Chassis_GradeWork_J"),
-        kinetic_change: k("Driveline_KineticEnergy_J"),
-        starter: k("Engine_StarterWork_J"),
-        battery_stored: k("Battery_StoredEnergyOut_J"),
-        battery_losses: k("Battery_Loss_J"),
-        machine_losses: k("Em_Loss_J"),
-        machine_work: k("Em_Work_J"),
-        electric_auxiliaries: k("Aux_ElectricWork_J"),
-        ..Default::default()
-    };
-    let hybrid = trace.column("Battery_StoredEnergyOut_J").is_some();
-    // A hybrid's starter is paid by its battery (inside the electric side's balance).
-    let sources = if hybrid {
-        a.battery_stored - a.battery_losses - a.machine_losses - a.electric_auxiliaries
-    } else {
-        a.starter
-    };
-    a.driveline_losses = a.clutch + a.gearbox + a.final_drive + a.retarder;
-    a.residual = a.engine_positive - a.engine_negative + sources
-        - a.auxiliaries
-        - a.driveline_losses
-        - a.brakes
-        - a.aero
-        - a.rolling
-        - a.grade
-        - a.kinetic_change;
+impl EnergyAudit {
+    /// The named field of a meter key, if it has one.
+    fn slot(&mut self, key: &str) -> Option<&mut f64> {
+        Some(match key {
+            "engine_positive" => &mut self.engine_positive,
+            "engine_negative" => &mut self.engine_negative,
+            "auxiliaries" => &mut self.auxiliaries,
+            "clutch" => &mut self.clutch,
+            "gearbox" => &mut self.gearbox,
+            "final_drive" => &mut self.final_drive,
+            "retarder" => &mut self.retarder,
+            "brakes" => &mut self.brakes,
+            "aero" => &mut self.aero,
+            "rolling" => &mut self.rolling,
+            "grade" => &mut self.grade,
+            "kinetic_change" => &mut self.kinetic_change,
+            "starter" => &mut self.starter,
+            "battery_stored" => &mut self.battery_stored,
+            "battery_losses" => &mut self.battery_losses,
+            "machine_losses" => &mut self.machine_losses,
+            "machine_work" => &mut self.machine_work,
+            "electric_auxiliaries" => &mut self.electric_auxiliaries,
+            _ => return None,
+        })
+    }
+
+    /// Energy of a meter key, kWh (0 when the vehicle has no such meter).
+    pub fn get(&self, key: &str) -> f64 {
+        let mut c = self.clone();
+        match c.slot(key) {
+            Some(v) => *v,
+            None => self.other.get(key).copied().unwrap_or(0.0),
+        }
+    }
+}
+
+/// Audits a trace that recorded the vehicle's energy meters (every run records all of them).
+pub fn energy_audit(trace: &Trace, meters: &[MeterSpec]) -> EnergyAudit {
+    let mut a = EnergyAudit::default();
+    let (mut sources, mut losses, mut storage) = (0.0, 0.0, 0.0);
+    for m in meters {
+        let e = delta(trace, &m.signal) / J_PER_KWH;
+        match m.role {
+            Role::Source => sources += e,
+            Role::Loss => losses += e,
+            Role::Storage => storage += e,
+            Role::Internal => {}
+        }
+        if m.role == Role::Loss && m.group == "driveline" {
+            a.driveline_losses += e;
+        }
+        match a.slot(&m.key) {
+            Some(v) => *v = e,
+            None => {
+                a.other.insert(m.key.clone(), e);
+            }
+        }
+    }
+    a.residual = sources - losses - storage;
     a
 }
 
@@ -113,12 +146,22 @@ pub fn energy_audit(trace: &Trace) -> EnergyAudit {
 mod tests {
     use super::*;
 
+    fn meter(signal: &str, role: Role, key: &str, group: &str) -> MeterSpec {
+        MeterSpec {
+            signal: signal.into(),
+            role,
+            key: key.into(),
+            group: group.into(),
+        }
+    }
+
     #[test]
     fn residual_is_what_the_meters_do_not_explain() {
         let names = [
             "Engine_PositiveWork_J",
             "Chassis_AeroWork_J",
             "Brakes_Work_J",
+            "Tc_Loss_J",
         ];
         let tr = Trace {
             time: vec![0.0, 1.0],
@@ -126,10 +169,21 @@ mod tests {
             columns: vec![
                 vec![0.0, 10.0 * J_PER_KWH],
                 vec![0.0, 6.0 * J_PER_KWH],
-                vec![0.0, 3.0 * J_PER_KWH],
+                vec![0.0, 2.0 * J_PER_KWH],
+                vec![0.0, 1.0 * J_PER_KWH],
             ],
         };
-        let a = energy_audit(&tr);
+        let meters = [
+            meter(names[0], Role::Source, "engine_positive", "engine"),
+            meter(names[1], Role::Loss, "aero", "road"),
+            meter(names[2], Role::Loss, "brakes", "road"),
+            // A component the audit has never heard of: its loss counts, under its key.
+            meter(names[3], Role::Loss, "torque_converter", "driveline"),
+        ];
+        let a = energy_audit(&tr, &meters);
         assert!((a.residual - 1.0).abs() < 1e-12);
+        assert!((a.other["torque_converter"] - 1.0).abs() < 1e-12);
+        assert!((a.driveline_losses - 1.0).abs() < 1e-12);
+        assert_eq!(a.get("torque_converter"), a.other["torque_converter"]);
     }
 }

@@ -27,6 +27,8 @@ pub struct RunContext {
     pub co2_kg_per_kg: f64,
     /// Fuel lower heating value, MJ/kg.
     pub lower_heating_value_mj_per_kg: f64,
+    /// The vehicle's energy meters (from its registry).
+    pub meters: Vec<drivelab_core::component::MeterSpec>,
 }
 
 /// The summary of a run (`summary.json`; key names are stable).
@@ -192,7 +194,7 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
         (Some(t), Some(a)) => following_error(t, a),
         _ => (0.0, 0.0),
     };
-    let mut energy = energy_audit(trace);
+    let mut energy = energy_audit(trace, &ctx.meters);
     energy.fuel = fuel_kg * ctx.lower_heating_value_mj_per_kg / 3.6;
     energy.engine_losses = energy.fuel - energy.engine_positive;
     Summary {

@@ -857,6 +857,7 @@ fn run_context(
         fuel_density_kg_per_l: p.fuel.density_kg_per_l,
         co2_kg_per_kg: p.fuel.co2_kg_per_kg,
         lower_heating_value_mj_per_kg: p.fuel.lower_heating_value_mj_per_kg,
+        meters: r.meters.clone(),
     }
 }
 

@@ -312,7 +312,7 @@ impl<const N: usize> Driveline<N> {
     }
 
     /// As [`Driveline::step`], writing the result into `res` (no copy of the result).
-    #[inline]
+    #[inline(always)]
     pub fn step_into(&mut self, input: &StepInput<N>, h: f64, res: &mut StepResult<N>) {
         if self.inv_h.0 != h {
             self.inv_h = (h, 1.0 / h);

@@ -8,11 +8,13 @@
 //! environment. Every function is deterministic: the same inputs give bit-identical outputs,
 //! which is what lets one core serve batch runs, real time, FMUs and Python alike.
 
+pub mod component;
 pub mod controller;
 pub mod driveline;
 pub mod drivetrain;
 pub mod error;
 pub mod lag;
+pub mod plant;
 pub mod port;
 pub mod signal;
 pub mod table;

@@ -169,11 +169,13 @@ pub struct SignalSpec {
     pub doc: String,
 }
 
-/// All signals of an assembled vehicle, by name and by id.
+/// All signals of an assembled vehicle, by name and by id, and which of them are energy
+/// meters (with their role in the energy audit).
 #[derive(Debug, Clone, Default)]
 pub struct Registry {
     specs: Vec<SignalSpec>,
     by_name: BTreeMap<String, SignalId>,
+    meters: Vec<crate::component::MeterSpec>,
 }
 
 impl Registry {
@@ -240,6 +242,41 @@ impl Registry {
                 hint,
             }
         })
+    }
+
+    /// Tags signal `id` (a cumulative energy, J) as an energy meter.
+    pub fn tag_meter(
+        &mut self,
+        id: SignalId,
+        role: crate::component::Role,
+        key: &str,
+        group: &str,
+    ) -> Result<(), CoreError> {
+        let spec = &self.specs[id.0 as usize];
+        if spec.unit != UnitToken::J {
+            return Err(CoreError::SignalName {
+                name: spec.name.clone(),
+                problem: "an energy meter must be in J".into(),
+            });
+        }
+        if self.meters.iter().any(|m| m.key == key) {
+            return Err(CoreError::SignalName {
+                name: spec.name.clone(),
+                problem: format!("a second meter with the audit key `{key}`"),
+            });
+        }
+        self.meters.push(crate::component::MeterSpec {
+            signal: spec.name.clone(),
+            role,
+            key: key.into(),
+            group: group.into(),
+        });
+        Ok(())
+    }
+
+    /// The energy meters, in registration order.
+    pub fn meters(&self) -> &[crate::component::MeterSpec] {
+        &self.meters
     }
 
     /// The spec of a signal.
@@ -340,6 +377,13 @@ impl Bus {
                 }
             }
         }
+    }
+
+    /// Writes a slot without looking at its override: for a writer that applies the overrides
+    /// of its whole range afterwards ([`Bus::apply_overrides`]).
+    #[inline(always)]
+    pub fn set_raw(&mut self, id: SignalId, v: f64) {
+        self.values[id.0 as usize] = v;
     }
 
     /// The slots `start..start + len` for a writer that fills its whole block in place; it

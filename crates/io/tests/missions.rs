@@ -53,7 +53,7 @@ fn city_bus_completes_the_suburban_mission() {
         standing >= 545.0 - 1.0,
         "stood {standing} s; the mission's stops total 545 s"
     );
-    let audit = drivelab_analysis::energy_audit(tr);
+    let audit = drivelab_analysis::energy_audit(tr, &r.meters);
     assert!(audit.residual.abs() < 1e-3 * audit.engine_positive);
     assert!(
         audit.grade.abs() < 0.05 * audit.engine_positive,

@@ -5,6 +5,9 @@
 //! below it the load tapers linearly to zero at standstill, so a stopped or cranking engine is
 //! not asked for power it cannot turn.
 
+use drivelab_core::component::{Component, Role, ShaftId, TorqueId};
+use drivelab_core::plant::{write_block, After, Attach, Forward, Publish, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::units::{NewtonMeters, RadPerSec};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
@@ -78,6 +81,102 @@ impl Auxiliaries {
         } else {
             self.torque_nm + self.power_w / w
         })
+    }
+}
+
+/// The auxiliaries on a vehicle: a load torque on the `crank` shaft (its work a **loss**) and,
+/// on a vehicle with a DC bus, a constant electric load drawn from it (also a **loss**).
+#[derive(Debug, Clone)]
+pub struct AuxiliariesComponent {
+    aux: Auxiliaries,
+    electric_w: f64,
+    crank: ShaftId,
+    torque: TorqueId,
+    first: SignalId,
+    t: f64,
+    w_start: f64,
+    work: f64,
+    electric: f64,
+}
+
+impl AuxiliariesComponent {
+    /// `electric_w`: the electric load on the DC bus, W (0: none).
+    pub fn new(aux: Auxiliaries, electric_w: f64) -> Self {
+        Self {
+            aux,
+            electric_w,
+            crank: ShaftId::default(),
+            torque: TorqueId::default(),
+            first: SignalId(0),
+            t: 0.0,
+            w_start: 0.0,
+            work: 0.0,
+            electric: 0.0,
+        }
+    }
+}
+
+impl AuxiliariesComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        write_block(p, self.first, [self.t, self.work]);
+        if self.electric_w > 0.0 {
+            p.set(SignalId(self.first.0 + 2), self.electric);
+        }
+    }
+}
+
+impl Component for AuxiliariesComponent {
+    fn name(&self) -> &'static str {
+        "auxiliaries"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        self.crank = a.shaft("crank", "crank");
+        self.torque = a.torque(self.crank);
+        self.first = a.signal("Aux_Torque_Nm", "auxiliary load torque on the crankshaft")?;
+        a.meter(
+            "Aux_Work_J",
+            "energy taken by the auxiliaries",
+            Role::Loss,
+            "auxiliaries",
+            "auxiliaries",
+        )?;
+        if self.electric_w > 0.0 {
+            a.dc_load();
+            a.meter(
+                "Aux_ElectricWork_J",
+                "energy of the electric auxiliaries",
+                Role::Loss,
+                "electric_auxiliaries",
+                "electric",
+            )?;
+        }
+        Ok(())
+    }
+    #[inline(always)]
+    fn forward(&mut self, s: &mut Forward<'_>) {
+        let w = s.start_speed(self.crank);
+        self.t = self.aux.torque(RadPerSec(w)).0;
+        s.set_torque(self.torque, -self.t);
+        if self.electric_w > 0.0 {
+            s.dc_draw(self.electric_w);
+        }
+        self.w_start = w;
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        let we_mid = 0.5 * (self.w_start + s.speed(self.crank));
+        self.work += self.t * we_mid * s.h();
+        self.electric += self.electric_w * s.h();
+
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }
 

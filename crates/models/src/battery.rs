@@ -21,6 +21,9 @@
 //! caller may evaluate them at a lower rate and hold them ([`Battery::step_with`]); the charge
 //! and the energy balance stay exact whatever the rate.
 
+use drivelab_core::component::{Component, Role};
+use drivelab_core::plant::{write_block, After, Attach, Forward, Publish, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::table::{Extrapolation, Table1D, Table2D};
 use drivelab_core::units::{Amperes, Seconds, Volts, Watts};
 use drivelab_core::CoreError;
@@ -406,6 +409,153 @@ impl Battery {
             stored_power: Watts(stored),
             loss: Watts(stored - p),
         }
+    }
+}
+
+/// The battery on a vehicle: the DC bus's source. On the plant's quasi-static clock it refreshes
+/// its open-circuit voltage, resistance and power window (the BMS limits the loads see); each
+/// step it delivers what the loads drew (the charge counted every step). Meters the stored
+/// energy it gave (**source**) and its losses (**loss**); the terminal energy and throughput
+/// are measurements.
+#[derive(Debug, Clone)]
+pub struct BatteryComponent {
+    pub battery: Battery,
+    first: SignalId,
+    e_r: (f64, f64),
+    limits: (f64, f64),
+    out: Option<BatteryOut>,
+    stored: f64,
+    loss: f64,
+    terminal: f64,
+    throughput: f64,
+}
+
+impl BatteryComponent {
+    pub fn new(battery: Battery) -> Self {
+        let e_r = battery.electrics();
+        let (d, c) = battery.power_limits();
+        Self {
+            battery,
+            first: SignalId(0),
+            e_r,
+            limits: (d.0, c.0),
+            out: None,
+            stored: 0.0,
+            loss: 0.0,
+            terminal: 0.0,
+            throughput: 0.0,
+        }
+    }
+}
+
+impl BatteryComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        let soc = self.battery.state.soc * 100.0;
+        let (u, i, pw) = match &self.out {
+            Some(b) => (b.voltage.0, b.current.0, b.terminal_power.0),
+            None => (self.battery.open_circuit().0, 0.0, 0.0),
+        };
+        write_block(
+            p,
+            self.first,
+            [
+                u,
+                i,
+                pw,
+                soc,
+                self.limits.0,
+                self.limits.1,
+                self.stored,
+                self.loss,
+                self.terminal,
+                self.throughput,
+                soc,
+            ],
+        );
+    }
+}
+
+impl Component for BatteryComponent {
+    fn name(&self) -> &'static str {
+        "battery"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        a.dc_source()?;
+        self.first = a.signal("Battery_Voltage_V", "terminal voltage")?;
+        a.signal(
+            "Battery_Current_A",
+            "terminal current (positive discharging)",
+        )?;
+        a.signal("Battery_Power_W", "terminal power (positive discharging)")?;
+        a.signal("Battery_Soc_pct", "state of charge (true)")?;
+        a.signal(
+            "Battery_MaxDischargePower_W",
+            "most terminal power the BMS allows out now",
+        )?;
+        a.signal(
+            "Battery_MaxChargePower_W",
+            "most terminal power the BMS allows in now",
+        )?;
+        a.meter(
+            "Battery_StoredEnergyOut_J",
+            "stored (chemical) energy given since the start",
+            Role::Source,
+            "battery_stored",
+            "electric",
+        )?;
+        a.meter(
+            "Battery_Loss_J",
+            "ohmic, coulombic and self-discharge losses since the start",
+            Role::Loss,
+            "battery_losses",
+            "electric",
+        )?;
+        a.signal(
+            "Battery_TerminalEnergy_J",
+            "net energy out of the terminals since the start",
+        )?;
+        a.signal(
+            "Battery_Throughput_J",
+            "energy through the terminals, both ways, since the start",
+        )?;
+        a.signal(
+            "Bms_SocEstimate_pct",
+            "state of charge as the BMS reports it to the controllers",
+        )?;
+        Ok(())
+    }
+    #[inline(always)]
+    fn forward(&mut self, s: &mut Forward<'_>) {
+        if s.refresh() {
+            self.e_r = self.battery.electrics();
+            let (d, c) = self.battery.power_limits_with(self.e_r.0, self.e_r.1);
+            self.limits = (d.0, c.0);
+        }
+        s.set_dc_window(self.limits.0, self.limits.1);
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        let h = s.h();
+        let b = self
+            .battery
+            .step_with(Watts(s.dc_drawn()), Seconds(h), self.e_r.0, self.e_r.1);
+        let e_term = b.terminal_power.0 * h;
+        self.stored += b.stored_power.0 * h;
+        self.loss += b.loss.0 * h;
+        self.terminal += e_term;
+        self.throughput += e_term.abs();
+        s.set_dc_voltage(b.voltage.0);
+        self.out = Some(b);
+
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }
 

@@ -15,6 +15,9 @@
 //! plus the load), so a run can change the payload alone. An optional factor over speed scales
 //! CdA (cross-wind correction as VECTO's `.vcdv` gives it: `CdA(v) = CdA·k(v)`).
 
+use drivelab_core::component::{Component, GroundId, Role, ShaftId, TorqueId};
+use drivelab_core::plant::{write_block, After, Attach, Connect, Forward, Publish, Setup, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::table::{Extrapolation, Table1D};
 use drivelab_core::units::{MetersPerSecond, Newtons, KMH_TO_MPS};
 use drivelab_core::CoreError;
@@ -171,6 +174,170 @@ impl Chassis {
     #[inline]
     pub fn rolling_force(&self, v: MetersPerSecond, alpha: f64) -> Newtons {
         self.rolling_force_cos(v, alpha.cos())
+    }
+}
+
+/// The chassis on a vehicle: the vehicle's mass lumped onto the `wheels` shaft as `m·r²`, the
+/// aerodynamic and grade forces as a torque there, rolling resistance as its ground friction
+/// (taking what the wheel body's ground friction did beyond the brakes' and drags' shares);
+/// reads the road grade (`Road_Grade_pct`, so an override acts); meters aero and rolling work
+/// (**loss**) and the work against the grade (**storage**: potential energy).
+#[derive(Debug, Clone)]
+pub struct ChassisComponent {
+    chassis: Chassis,
+    radius: f64,
+    wheels: ShaftId,
+    torque: TorqueId,
+    ground: GroundId,
+    grade_id: SignalId,
+    first: SignalId,
+    grade: (f64, f64, f64),
+    f_aero: f64,
+    f_grade: f64,
+    w_start: f64,
+    last_v: f64,
+    accel: f64,
+    distance: f64,
+    aero: f64,
+    rolling: f64,
+    climb: f64,
+}
+
+impl ChassisComponent {
+    /// The chassis on wheels of rolling radius `radius_m`.
+    pub fn new(chassis: Chassis, radius_m: f64) -> Self {
+        Self {
+            chassis,
+            radius: radius_m,
+            wheels: ShaftId::default(),
+            torque: TorqueId::default(),
+            ground: GroundId::default(),
+            grade_id: SignalId(0),
+            first: SignalId(0),
+            grade: (0.0, 0.0, 1.0),
+            f_aero: 0.0,
+            f_grade: 0.0,
+            w_start: 0.0,
+            last_v: 0.0,
+            accel: 0.0,
+            distance: 0.0,
+            aero: 0.0,
+            rolling: 0.0,
+            climb: 0.0,
+        }
+    }
+}
+
+impl ChassisComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        let v = p.speed(self.wheels) * self.radius;
+        write_block(
+            p,
+            self.first,
+            [
+                v,
+                v * 3.6,
+                self.accel,
+                self.distance,
+                self.f_aero,
+                self.aero,
+                self.rolling,
+                self.climb,
+            ],
+        );
+    }
+}
+
+impl Component for ChassisComponent {
+    fn name(&self) -> &'static str {
+        "chassis"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        self.wheels = a.shaft("wheels", "wheels");
+        let r = self.radius;
+        a.inertia(self.wheels, self.chassis.mass_kg * r * r);
+        self.torque = a.torque(self.wheels);
+        self.ground = a.ground_remainder(self.wheels);
+        self.first = a.signal("Vehicle_Speed_mps", "vehicle speed")?;
+        a.signal("Vehicle_Speed_kmh", "vehicle speed")?;
+        a.signal(
+            "Vehicle_Accel_mps2",
+            "vehicle acceleration over the last step",
+        )?;
+        a.signal("Vehicle_Distance_m", "distance driven")?;
+        a.signal("Chassis_AeroForce_N", "aerodynamic drag")?;
+        a.meter(
+            "Chassis_AeroWork_J",
+            "energy into aerodynamic drag",
+            Role::Loss,
+            "aero",
+            "road",
+        )?;
+        a.meter(
+            "Chassis_RollingWork_J",
+            "energy into rolling resistance",
+            Role::Loss,
+            "rolling",
+            "road",
+        )?;
+        a.meter(
+            "Chassis_GradeWork_J",
+            "energy into potential energy (climbing)",
+            Role::Storage,
+            "grade",
+            "storage",
+        )?;
+        Ok(())
+    }
+    fn connect(&mut self, c: &Connect<'_>) -> Result<(), CoreError> {
+        self.grade_id = c.lookup("Road_Grade_pct")?;
+        Ok(())
+    }
+    #[inline(always)]
+    fn forward(&mut self, s: &mut Forward<'_>) {
+        let w = s.start_speed(self.wheels);
+        let r = self.radius;
+        let v = w * r;
+        let grade_pct = s.bus().get(self.grade_id);
+        if grade_pct != self.grade.0 {
+            let alpha = grade_angle(grade_pct);
+            self.grade = (grade_pct, alpha.sin(), alpha.cos());
+        }
+        let (_, sin_a, cos_a) = self.grade;
+        self.f_aero = self.chassis.aero_force(MetersPerSecond(v)).0;
+        self.f_grade = self.chassis.grade_force_sin(sin_a).0;
+        let f_roll = self.chassis.rolling_force_cos(MetersPerSecond(v), cos_a).0;
+        s.set_torque(self.torque, -(self.f_aero + self.f_grade) * r);
+        s.set_ground(self.ground, f_roll * r);
+        self.w_start = w;
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        let (h, r) = (s.h(), self.radius);
+        let w1 = s.speed(self.wheels);
+        let ww_mid = 0.5 * (self.w_start + w1);
+        self.aero += self.f_aero * r * ww_mid * h;
+        self.climb += self.f_grade * r * ww_mid * h;
+        self.distance += ww_mid * r * h;
+        self.rolling += s.ground(self.ground).1;
+        let v = w1 * r;
+        self.accel = (v - self.last_v) * s.inv_h();
+        self.last_v = v;
+
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn rolling(&mut self, _gear: usize, v: f64, s: &mut Setup<'_>) {
+        s.roll(self.wheels, v / self.radius);
+        self.last_v = v;
+        self.accel = 0.0;
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }
 

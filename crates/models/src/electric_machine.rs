@@ -31,7 +31,10 @@
 //! carries exactly `T` — which is what a loss map measured at the DC terminals means, and
 //! makes the machine's audit one line: `E_el = W_shaft + E_loss`.
 
+use drivelab_core::component::{Component, Role, ShaftId, TorqueId};
 use drivelab_core::lag::CachedLagGain;
+use drivelab_core::plant::{write_block, After, Attach, Connect, Forward, Publish, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::table::{CurveSet, Extrapolation, Table1D, Table2D};
 use drivelab_core::units::{Kelvin, KgM2, NewtonMeters, RadPerSec, Seconds, Watts, RPM_TO_RADPS};
 use drivelab_core::CoreError;
@@ -449,6 +452,186 @@ impl ElectricMachine {
     /// Temperature, K.
     pub fn temperature(&self) -> Kelvin {
         Kelvin(self.state.temp_k)
+    }
+}
+
+/// The electric machine on a vehicle: joined to a shaft through its join ratio `r` (seed 003
+/// eq. 6.23–6.24: torque `T·r`, inertia `J·r²` plus the join's) — by default the gearbox input
+/// (P2), the propeller shaft (P3: it reaches the wheels through the axle) or the wheels (P4);
+/// reads its torque / speed-mode commands; draws its electric power from the DC bus within the
+/// battery's window less what the loads before it drew. Meters its shaft work (**internal**:
+/// the drivetrain counts it as an external torque's work) and its losses (**loss**).
+#[derive(Debug, Clone)]
+pub struct ElectricMachineComponent {
+    pub machine: ElectricMachine,
+    shaft: ShaftId,
+    torque: TorqueId,
+    cmd: [SignalId; 3],
+    first: SignalId,
+    last: MachineOut,
+    stepped: bool,
+    w0: f64,
+    t_shaft: f64,
+    work: f64,
+    loss: f64,
+}
+
+/// The machine's commands: torque, speed mode, speed.
+pub const MACHINE_COMMANDS: [&str; 3] = [
+    "EmCmd_Torque_Nm",
+    "EmCmd_SpeedMode_bool",
+    "EmCmd_Speed_radps",
+];
+
+impl ElectricMachineComponent {
+    pub fn new(machine: ElectricMachine) -> Self {
+        Self {
+            machine,
+            shaft: ShaftId::default(),
+            torque: TorqueId::default(),
+            cmd: [SignalId(0); 3],
+            first: SignalId(0),
+            last: MachineOut::default(),
+            stepped: false,
+            w0: 0.0,
+            t_shaft: 0.0,
+            work: 0.0,
+            loss: 0.0,
+        }
+    }
+}
+
+impl ElectricMachineComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        let w_m = p.speed(self.shaft) * self.machine.join_ratio;
+        let (mot, gen) = if self.stepped {
+            (self.last.max_motoring.0, self.last.max_generating.0)
+        } else {
+            let (m, g) = self.machine.limits(RadPerSec(w_m));
+            (m.0, g.0)
+        };
+        let power = self.last.electric_power.0;
+        let u = p.dc_voltage();
+        write_block(
+            p,
+            self.first,
+            [
+                self.machine.state.torque,
+                w_m,
+                w_m * (1.0 / RPM_TO_RADPS),
+                if u > 0.0 { power / u } else { 0.0 },
+                power,
+                self.machine.state.temp_k,
+                mot,
+                gen,
+                self.work,
+                self.loss,
+            ],
+        );
+    }
+}
+
+impl Component for ElectricMachineComponent {
+    fn name(&self) -> &'static str {
+        "electric_machine"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        let default = match self.machine.position {
+            MachinePosition::P2 => "gearbox_in",
+            MachinePosition::P3 => "gearbox_out",
+            MachinePosition::P4 => "wheels",
+        };
+        self.shaft = a.shaft("shaft", default);
+        let r = self.machine.join_ratio;
+        a.inertia(
+            self.shaft,
+            self.machine.inertia.0 * r * r + self.machine.join_inertia.0,
+        );
+        self.torque = a.torque(self.shaft);
+        a.dc_load();
+        self.first = a.signal("Em_Torque_Nm", "machine shaft torque (positive motoring)")?;
+        a.signal("Em_Speed_radps", "machine shaft speed")?;
+        a.signal("Em_Speed_rpm", "machine shaft speed")?;
+        a.signal("Em_Current_A", "machine DC current (positive drawn)")?;
+        a.signal(
+            "Em_ElectricPower_W",
+            "power drawn from the DC bus (negative generating)",
+        )?;
+        a.signal("Em_Temp_K", "machine temperature")?;
+        a.signal(
+            "Em_MaxMotorTorque_Nm",
+            "motoring torque limit now (derated)",
+        )?;
+        a.signal(
+            "Em_MaxGenTorque_Nm",
+            "generating torque limit now (derated, magnitude)",
+        )?;
+        a.meter(
+            "Em_Work_J",
+            "mechanical work of the machine on its shaft since the start",
+            Role::Internal,
+            "machine_work",
+            "electric",
+        )?;
+        a.meter(
+            "Em_Loss_J",
+            "machine and inverter losses since the start",
+            Role::Loss,
+            "machine_losses",
+            "electric",
+        )?;
+        Ok(())
+    }
+    fn connect(&mut self, c: &Connect<'_>) -> Result<(), CoreError> {
+        for (i, n) in MACHINE_COMMANDS.iter().enumerate() {
+            self.cmd[i] = c.lookup(n)?;
+        }
+        Ok(())
+    }
+    #[inline(always)]
+    fn forward(&mut self, s: &mut Forward<'_>) {
+        let w_shaft = s.speed(self.shaft);
+        let r = self.machine.join_ratio;
+        let w_m = w_shaft * r;
+        let (dis, chg) = s.dc_window();
+        let other = s.dc_drawn();
+        let bus = s.bus();
+        let mcmd = MachineCmd {
+            torque: NewtonMeters(bus.get(self.cmd[0])),
+            speed_mode: bus.get(self.cmd[1]) >= 0.5,
+            speed: RadPerSec(bus.get(self.cmd[2])),
+        };
+        let out = self.machine.step(
+            &mcmd,
+            RadPerSec(w_m),
+            Seconds(s.h()),
+            Watts((dis - other).max(0.0)),
+            Watts(chg + other),
+        );
+        self.last = out;
+        self.stepped = true;
+        self.t_shaft = out.torque.0 * r;
+        s.set_torque(self.torque, self.t_shaft);
+        s.dc_draw(out.electric_power.0);
+        self.w0 = w_shaft;
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        let h = s.h();
+        let w_mid = 0.5 * (self.w0 + s.speed(self.shaft));
+        let w_shaft = self.t_shaft * w_mid * h;
+        self.work += w_shaft;
+        self.loss += self.last.electric_power.0 * h - w_shaft;
+
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }
 

@@ -38,7 +38,10 @@
 //! passes `start_speed_rpm`, then it fires. Ignition off or a speed below `stall_speed_rpm`
 //! stops it (fuel off, only friction remains).
 
+use drivelab_core::component::{Component, Role, ShaftId, TorqueId};
 use drivelab_core::lag::{lag_gain, CachedLagGain};
+use drivelab_core::plant::{write_block, After, Attach, Connect, Forward, Publish, Setup, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::table::{CurveSet, Extrapolation, Table1D, Table2D};
 use drivelab_core::units::{KgM2, KgPerSec, NewtonMeters, RadPerSec, Seconds, RPM_TO_RADPS};
 use drivelab_core::CoreError;
@@ -418,6 +421,213 @@ impl Engine {
             0.0
         };
         EngineOut::new(t - eb, t + fr, fuel, tmax, fr)
+    }
+}
+
+/// The engine on a vehicle's crankshaft: the [`Engine`] model, its commands and measurements.
+///
+/// Reads its indicated-torque, ignition and exhaust-brake commands (the ECU's, or a hybrid
+/// controller's); puts the net torque on the `crank` shaft with its inertia; meters its
+/// positive work at the flywheel (**source**), the work it absorbs when motored (**loss**) and
+/// the starter's work — a **source** of its own on a vehicle without a DC bus (the starter
+/// battery is not modelled), an internal transfer on one with a DC bus, where the starter draws
+/// its power from the battery at the start-of-step speed and meters what it drew beyond its work
+/// (charged at mid-step) as its loss — the same convention as the electric machine's loss meter,
+/// which closes the battery's balance exactly (a fraction of a watt-hour a run, either sign).
+#[derive(Debug, Clone)]
+pub struct EngineComponent {
+    pub engine: Engine,
+    cmd_names: [&'static str; 3],
+    crank: ShaftId,
+    torque: TorqueId,
+    cmd: [SignalId; 3],
+    first: SignalId,
+    dc: bool,
+    out: EngineOut,
+    w_start: f64,
+    pos: f64,
+    neg: f64,
+    starter: f64,
+    starter_loss: f64,
+    fuel_kg: f64,
+}
+
+/// Commands the engine reads: indicated torque, ignition, exhaust brake.
+pub const ENGINE_COMMANDS: [&str; 3] = [
+    "EngineCmd_Torque_Nm",
+    "EngineCmd_Ignition_bool",
+    "EngineCmd_ExhaustBrake_bool",
+];
+
+impl EngineComponent {
+    /// The engine reading `commands` (torque, ignition, exhaust brake), starting in steady idle
+    /// against `idle_load_nm` (what the auxiliaries take at idle), so that a controller with
+    /// external reset starts from equilibrium; `dc`: its starter draws from the vehicle's DC
+    /// bus (a hybrid's battery).
+    pub fn new(engine: Engine, commands: [&'static str; 3], idle_load_nm: f64, dc: bool) -> Self {
+        let fr = engine.friction(engine.idle_speed).0;
+        let out = EngineOut {
+            torque: NewtonMeters(idle_load_nm),
+            indicated: NewtonMeters(fr + idle_load_nm),
+            ..EngineOut::default()
+        };
+        Self {
+            engine,
+            cmd_names: commands,
+            crank: ShaftId::default(),
+            torque: TorqueId::default(),
+            cmd: [SignalId(0); 3],
+            first: SignalId(0),
+            dc,
+            out,
+            w_start: 0.0,
+            pos: 0.0,
+            neg: 0.0,
+            starter: 0.0,
+            starter_loss: 0.0,
+            fuel_kg: 0.0,
+        }
+    }
+}
+
+impl EngineComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        let we = p.speed(self.crank);
+        let o = &self.out;
+        let st = &self.engine.state;
+        let v = [
+            we,
+            we * (1.0 / RPM_TO_RADPS),
+            o.torque.0,
+            o.indicated.0,
+            o.max_torque.0,
+            o.fuel.0 * 1e3,
+            self.fuel_kg,
+            st.temp_k,
+            if st.running { 1.0 } else { 0.0 },
+            self.pos,
+            self.neg,
+            self.starter,
+        ];
+        write_block(p, self.first, v);
+        if self.dc {
+            p.set(SignalId(self.first.0 + 12), self.starter_loss);
+        }
+    }
+}
+
+impl Component for EngineComponent {
+    fn name(&self) -> &'static str {
+        "engine"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        self.crank = a.shaft("crank", "crank");
+        a.inertia(self.crank, self.engine.inertia.0);
+        self.torque = a.torque(self.crank);
+        self.first = a.signal("Engine_Speed_radps", "crankshaft speed")?;
+        a.signal("Engine_Speed_rpm", "crankshaft speed")?;
+        a.signal("Engine_Torque_Nm", "net torque at the flywheel")?;
+        a.signal(
+            "Engine_IndicatedTorque_Nm",
+            "torque the fuel delivers above motoring",
+        )?;
+        a.signal(
+            "Engine_MaxTorque_Nm",
+            "full-load torque at the current speed",
+        )?;
+        a.signal("Engine_FuelRate_gps", "fuel mass flow")?;
+        a.signal("Engine_FuelMass_kg", "fuel used since the start")?;
+        a.signal("Engine_Temp_K", "engine temperature (warm-up model)")?;
+        a.signal("Engine_Running_bool", "engine firing")?;
+        a.meter(
+            "Engine_PositiveWork_J",
+            "positive work at the flywheel since the start",
+            Role::Source,
+            "engine_positive",
+            "engine",
+        )?;
+        a.meter(
+            "Engine_NegativeWork_J",
+            "work absorbed by engine friction and exhaust brake",
+            Role::Loss,
+            "engine_negative",
+            "engine",
+        )?;
+        a.meter(
+            "Engine_StarterWork_J",
+            "work the starter motor put into the crankshaft",
+            if self.dc {
+                Role::Internal
+            } else {
+                Role::Source
+            },
+            "starter",
+            "engine",
+        )?;
+        if self.dc {
+            a.dc_load();
+            a.meter(
+                "Engine_StarterLoss_J",
+                "what the starter drew from the battery beyond its work",
+                Role::Loss,
+                "starter_losses",
+                "electric",
+            )?;
+        }
+        Ok(())
+    }
+    fn init(&mut self, s: &mut Setup<'_>) {
+        s.set_speed(self.crank, self.engine.idle_speed.0);
+    }
+    fn connect(&mut self, c: &Connect<'_>) -> Result<(), CoreError> {
+        for (i, n) in self.cmd_names.iter().enumerate() {
+            self.cmd[i] = c.lookup(n)?;
+        }
+        Ok(())
+    }
+    #[inline(always)]
+    fn forward(&mut self, s: &mut Forward<'_>) {
+        let w = s.start_speed(self.crank);
+        let bus = s.bus();
+        let cmd = EngineCmd {
+            torque: NewtonMeters(bus.get(self.cmd[0])),
+            ignition: bus.get(self.cmd[1]) >= 0.5,
+            exhaust_brake: bus.get(self.cmd[2]) >= 0.5,
+        };
+        self.out = self.engine.step(&cmd, RadPerSec(w), Seconds(s.h()));
+        s.set_torque(self.torque, self.out.torque.0);
+        if self.dc {
+            s.dc_draw(self.out.starter.0 * w);
+        }
+        self.w_start = w;
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        let h = s.h();
+        let we_mid = 0.5 * (self.w_start + s.speed(self.crank));
+        let starter = self.out.starter.0;
+        let st_work = starter * we_mid * h;
+        let e_work = (self.out.torque.0 - starter) * we_mid * h;
+        self.starter += st_work;
+        if self.dc {
+            self.starter_loss += starter * self.w_start * h - st_work;
+        }
+        if e_work >= 0.0 {
+            self.pos += e_work;
+        } else {
+            self.neg -= e_work;
+        }
+        self.fuel_kg += self.out.fuel.0 * h;
+
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }
 

@@ -9,6 +9,9 @@
 //! shaft) speed and torque (VECTO's `Axle.vtlm`, see [`crate::loss_map`]); it is then ideal in
 //! the coupling and its loss is applied as a drag on the wheel body.
 
+use drivelab_core::component::{Component, GearId, GroundId, Role, ShaftId};
+use drivelab_core::plant::{After, Attach, Connect, Forward, Publish, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -76,6 +79,105 @@ pub fn split_loss(loss: f64, eta_a: f64, eta_b: f64) -> (f64, f64) {
     } else {
         let a = loss * la / total;
         (a, loss - a)
+    }
+}
+
+/// The final drive on a vehicle: a fixed gear from its `input` shaft (the propeller shaft) to
+/// its `output` (the wheels); with a loss map, an ideal gear plus the map's drag as a ground
+/// friction on its input shaft, refreshed on the plant's quasi-static clock, its torque input
+/// being the gearbox's output torque as last measured (`Gearbox_OutTorque_Nm`, where there is
+/// one; otherwise its own input torque of the last step). Meters its losses (**loss**): its
+/// share of a lumped gear's loss, the drag, and what torques on its input shaft (a P3 machine)
+/// lose in it.
+#[derive(Debug, Clone)]
+pub struct FinalDriveComponent {
+    fd: FinalDrive,
+    input: ShaftId,
+    gear: GearId,
+    ground: Option<GroundId>,
+    torque_in: Option<SignalId>,
+    id: SignalId,
+    t_last: f64,
+    loss: f64,
+}
+
+impl FinalDriveComponent {
+    pub fn new(fd: FinalDrive) -> Self {
+        Self {
+            fd,
+            input: ShaftId::default(),
+            gear: GearId::default(),
+            ground: None,
+            torque_in: None,
+            id: SignalId(0),
+            t_last: 0.0,
+            loss: 0.0,
+        }
+    }
+}
+
+impl FinalDriveComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        p.set(self.id, self.loss);
+    }
+}
+
+impl Component for FinalDriveComponent {
+    fn name(&self) -> &'static str {
+        "final_drive"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        self.input = a.shaft("input", "gearbox_out");
+        let output = a.shaft("output", "wheels");
+        self.gear = a.fixed_gear(self.input, output, self.fd.ratio, self.fd.efficiency);
+        if self.fd.loss_map.is_some() {
+            self.ground = Some(a.ground(self.input));
+        }
+        self.id = a.meter(
+            "FinalDrive_Loss_J",
+            "axle losses",
+            Role::Loss,
+            "final_drive",
+            "driveline",
+        )?;
+        Ok(())
+    }
+    fn connect(&mut self, c: &Connect<'_>) -> Result<(), CoreError> {
+        self.torque_in = c.find("Gearbox_OutTorque_Nm");
+        Ok(())
+    }
+    #[inline(always)]
+    fn forward(&mut self, s: &mut Forward<'_>) {
+        if let (Some(m), Some(g)) = (&self.fd.loss_map, self.ground) {
+            if s.refresh() {
+                let t = match self.torque_in {
+                    Some(id) => s.bus().get(id),
+                    None => self.t_last,
+                };
+                let loss = m.loss(s.start_speed(self.input), t);
+                s.set_ground(g, loss);
+            }
+        }
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        let (t_in, _, loss) = s.gear(self.gear);
+        self.t_last = t_in;
+        let drag = self.ground.map_or(0.0, |g| s.ground(g).1);
+        self.loss += loss + drag;
+
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn has_forward(&self) -> bool {
+        self.fd.loss_map.is_some()
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }
 

@@ -21,6 +21,9 @@
 
 use std::collections::BTreeMap;
 
+use drivelab_core::component::{Component, GearId, GroundId, InertiaId, Role, ShaftId};
+use drivelab_core::plant::{write_block, After, Attach, Connect, Forward, Publish, Setup, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::units::KgM2;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
@@ -236,6 +239,158 @@ impl Gearbox {
             }
         }
         None
+    }
+}
+
+/// The stepped gearbox on a vehicle: a shiftable gear from its `input` shaft to its `output`,
+/// the engaged gear set's inertia on the input; reads the gear command; engages a gear as a
+/// synchroniser impact; with loss maps an ideal gear plus the map's drag as a ground friction
+/// on its output shaft, refreshed on the plant's quasi-static clock (its torque input the
+/// torque it carried the step before). Meters mesh, synchroniser and drag losses (**loss**).
+#[derive(Debug, Clone)]
+pub struct GearboxComponent {
+    gb: Gearbox,
+    cmd: SignalId,
+    input: ShaftId,
+    output: ShaftId,
+    gear: GearId,
+    inertia: InertiaId,
+    ground: GroundId,
+    first: SignalId,
+    /// Loss-map drag now, N·m at the input.
+    stage_loss: f64,
+    sync: f64,
+    t_in: f64,
+    t_out: f64,
+    loss: f64,
+}
+
+impl GearboxComponent {
+    /// The gearbox in `start_gear` (a vehicle waiting at a stop).
+    pub fn new(mut gb: Gearbox, start_gear: usize) -> Self {
+        gb.set_gear(start_gear.min(gb.gears()));
+        Self {
+            gb,
+            cmd: SignalId(0),
+            input: ShaftId::default(),
+            output: ShaftId::default(),
+            gear: GearId::default(),
+            inertia: InertiaId::default(),
+            ground: GroundId::default(),
+            first: SignalId(0),
+            stage_loss: 0.0,
+            sync: 0.0,
+            t_in: 0.0,
+            t_out: 0.0,
+            loss: 0.0,
+        }
+    }
+
+    #[inline]
+    fn set_coupling(&self, s: &mut Forward<'_>) {
+        match self.gb.gear() {
+            0 => s.disengage(self.gear),
+            g => s.set_gear(self.gear, self.gb.ratio(g), self.gb.efficiency(g)),
+        }
+    }
+}
+
+impl GearboxComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        let (w_in, w_out) = (p.speed(self.input), p.speed(self.output));
+        write_block(
+            p,
+            self.first,
+            [self.gb.gear() as f64, w_in, w_out, self.t_out, self.loss],
+        );
+    }
+}
+
+impl Component for GearboxComponent {
+    fn name(&self) -> &'static str {
+        "gearbox"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        self.input = a.shaft("input", "gearbox_in");
+        self.output = a.shaft("output", "gearbox_out");
+        self.inertia = a.inertia(self.input, self.gb.inertia(self.gb.gear()).0);
+        self.gear = a.gear(self.input, self.output);
+        self.ground = a.ground(self.output);
+        self.first = a.signal("Gearbox_Gear_1", "engaged gear (0 = neutral)")?;
+        a.signal("Gearbox_InSpeed_radps", "gearbox input shaft speed")?;
+        a.signal(
+            "Gearbox_OutSpeed_radps",
+            "gearbox output (propeller shaft) speed",
+        )?;
+        a.signal("Gearbox_OutTorque_Nm", "torque out of the gearbox")?;
+        a.meter(
+            "Gearbox_Loss_J",
+            "gear mesh and synchroniser losses",
+            Role::Loss,
+            "gearbox",
+            "driveline",
+        )?;
+        Ok(())
+    }
+    fn connect(&mut self, c: &Connect<'_>) -> Result<(), CoreError> {
+        self.cmd = c.lookup("GearboxCmd_Gear_1")?;
+        Ok(())
+    }
+    #[inline(always)]
+    fn forward(&mut self, s: &mut Forward<'_>) {
+        // Nearest gear, negative as neutral; `+ 0.5` and a truncating cast round half up.
+        let cmd = (s.bus().get(self.cmd).max(0.0) + 0.5) as usize;
+        self.sync = 0.0;
+        if let Some(g) = self.gb.step(cmd, s.h()) {
+            let ke0 = s.kinetic_energy();
+            s.set_inertia(self.inertia, self.gb.inertia(g).0);
+            self.set_coupling(s);
+            s.engage(self.gear);
+            self.sync = ke0 - s.kinetic_energy();
+        }
+        self.set_coupling(s);
+        let g = self.gb.gear();
+        if s.refresh() {
+            self.stage_loss = if g > 0 {
+                self.gb.loss(g, s.speed(self.input), self.t_in)
+            } else {
+                0.0
+            };
+        }
+        let ratio = if g > 0 { self.gb.ratio(g) } else { 0.0 };
+        s.set_ground(self.ground, self.stage_loss * ratio);
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        let (t_in, t_mid, loss) = s.gear(self.gear);
+        let g = self.gb.gear();
+        self.t_in = t_in;
+        self.t_out = if g > 0 {
+            t_mid - self.stage_loss * self.gb.ratio(g)
+        } else {
+            0.0
+        };
+        self.loss += loss + self.sync + s.ground(self.ground).1;
+
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn rolling(&mut self, gear: usize, _v: f64, s: &mut Setup<'_>) {
+        self.gb.set_gear(gear);
+        if gear > 0 {
+            s.set_inertia(self.inertia, self.gb.inertia(gear).0);
+        }
+        self.set_coupling(s);
+    }
+    fn gears(&self) -> Option<usize> {
+        Some(self.gb.gears())
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }
 

@@ -11,6 +11,9 @@
 //! brakes nothing unless a capacity is given) before the service brakes take the rest. Both
 //! act as friction against the rotation (the assembler applies them as ground friction).
 
+use drivelab_core::component::{Component, GroundId, Role, ShaftId};
+use drivelab_core::plant::{write_block, After, Attach, Connect, Forward, Publish, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::table::Table1D;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
@@ -89,6 +92,117 @@ impl Retarder {
             Some(c) => self.ratio * c.eval(self.ratio * w_shaft.abs()),
             None => 0.0,
         }
+    }
+}
+
+/// The retarder on a vehicle: its idle loss (and, with a capacity curve, braking) as a ground
+/// friction on its shaft — the propeller shaft (`gearbox_out`) for a secondary retarder, the
+/// gearbox input for a primary one — with its curves refreshed on the plant's quasi-static
+/// clock. A secondary retarder takes the wheel-brake demand first, up to its capacity, and
+/// leaves the rest to the service brakes. Meters its work (**loss**).
+#[derive(Debug, Clone)]
+pub struct RetarderComponent {
+    rt: Retarder,
+    cmd_name: &'static str,
+    cmd: SignalId,
+    shaft: ShaftId,
+    ground: GroundId,
+    first: SignalId,
+    loss_now: f64,
+    capacity_now: f64,
+    acting: f64,
+    work: f64,
+}
+
+impl RetarderComponent {
+    /// A retarder taking its share of the wheel-brake demand read from `brake_command`.
+    pub fn new(rt: Retarder, brake_command: &'static str) -> Self {
+        Self {
+            rt,
+            cmd_name: brake_command,
+            cmd: SignalId(0),
+            shaft: ShaftId::default(),
+            ground: GroundId::default(),
+            first: SignalId(0),
+            loss_now: 0.0,
+            capacity_now: 0.0,
+            acting: 0.0,
+            work: 0.0,
+        }
+    }
+}
+
+impl RetarderComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        write_block(p, self.first, [self.acting, self.work]);
+    }
+}
+
+impl Component for RetarderComponent {
+    fn name(&self) -> &'static str {
+        "retarder"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        let default = match self.rt.position {
+            RetarderPosition::Secondary => "gearbox_out",
+            RetarderPosition::Primary => "gearbox_in",
+        };
+        self.shaft = a.shaft("shaft", default);
+        self.ground = a.ground(self.shaft);
+        self.first = a.signal(
+            "Retarder_Torque_Nm",
+            "retarder drag and braking torque acting (at the body it turns with)",
+        )?;
+        a.meter(
+            "Retarder_Loss_J",
+            "energy taken by the retarder (idle losses and braking)",
+            Role::Loss,
+            "retarder",
+            "driveline",
+        )?;
+        Ok(())
+    }
+    fn connect(&mut self, c: &Connect<'_>) -> Result<(), CoreError> {
+        self.cmd = c.lookup(self.cmd_name)?;
+        Ok(())
+    }
+    #[inline(always)]
+    fn forward(&mut self, s: &mut Forward<'_>) {
+        if s.refresh() {
+            let w = match self.rt.position {
+                RetarderPosition::Secondary => s.start_speed(self.shaft),
+                RetarderPosition::Primary => s.speed(self.shaft),
+            };
+            self.loss_now = self.rt.loss_on_shaft(w);
+            self.capacity_now = self.rt.capacity_on_shaft(w);
+        }
+        let drag = match self.rt.position {
+            RetarderPosition::Secondary => {
+                let gain = s.gain(self.shaft);
+                let demand = s.bus().get(self.cmd).max(0.0) - s.brake_taken();
+                let braking = demand.max(0.0).min(self.capacity_now * gain);
+                s.take_brake(braking);
+                self.loss_now + braking / gain
+            }
+            RetarderPosition::Primary => self.loss_now,
+        };
+        s.set_ground(self.ground, drag);
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        let (t, w) = s.ground(self.ground);
+        self.acting = t;
+        self.work += w;
+
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }
 

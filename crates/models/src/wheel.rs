@@ -4,6 +4,9 @@
 //! wheel shaft as `m·r²` and added to the wheels' own inertia, so the wheel body of the driveline
 //! carries the whole vehicle. No tyre slip (seed 004: "slipping of the wheels is neglected").
 
+use drivelab_core::component::{Component, ShaftId};
+use drivelab_core::plant::{After, Attach, Publish, Writer};
+use drivelab_core::signal::SignalId;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
@@ -35,5 +38,57 @@ impl WheelParams {
             radius_m: self.radius_m,
             inertia_kgm2: self.inertia_kgm2,
         })
+    }
+}
+
+/// The wheels on a vehicle: their inertia on the `wheels` shaft, their speed measured.
+#[derive(Debug, Clone)]
+pub struct WheelsComponent {
+    wheel: Wheel,
+    wheels: ShaftId,
+    id: SignalId,
+}
+
+impl WheelsComponent {
+    pub fn new(wheel: Wheel) -> Self {
+        Self {
+            wheel,
+            wheels: ShaftId::default(),
+            id: SignalId(0),
+        }
+    }
+}
+
+impl WheelsComponent {
+    /// Writes its measurements.
+    #[inline(always)]
+    fn write<W: Writer>(&self, p: &mut W) {
+        let w = p.speed(self.wheels);
+        p.set(self.id, w);
+    }
+}
+
+impl Component for WheelsComponent {
+    fn name(&self) -> &'static str {
+        "wheels"
+    }
+    fn attach(&mut self, a: &mut Attach<'_>) -> Result<(), CoreError> {
+        self.wheels = a.shaft("wheels", "wheels");
+        a.inertia(self.wheels, self.wheel.inertia_kgm2);
+        self.id = a.signal("Wheel_Speed_radps", "wheel speed")?;
+        Ok(())
+    }
+    #[inline(always)]
+    fn after(&mut self, s: &mut After<'_>) {
+        self.write(s);
+    }
+    fn publish(&mut self, p: &mut Publish<'_>) {
+        self.write(p);
+    }
+    fn has_forward(&self) -> bool {
+        false
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
     }
 }

@@ -93,7 +93,7 @@ pub fn run(params: &VehicleParams, s: &Coastdown, base: &RunConfig) -> Result<Ou
     ];
     let mut sim = simulation(params, cycle.clone(), &cfg, &overrides)?;
     sim.start_rolling(0, s.from_kmh * KMH_TO_MPS)?;
-    let speed = sim.vehicle.ids().speed;
+    let speed = sim.vehicle.speed_id();
     let v_end = s.to_kmh * KMH_TO_MPS;
     while !sim.finished() && sim.vehicle.bus.get(speed) > v_end {
         sim.step();

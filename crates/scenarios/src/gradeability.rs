@@ -56,15 +56,18 @@ pub fn max_grades(v: &Vehicle) -> Vec<GearLimit> {
     let c = v.chassis();
     let r = v.wheel_radius();
     let (m, g, f) = (c.mass_kg, c.gravity, c.rolling_coeff);
-    let curve = v.engine.full_load_curve();
+    let (Ok(engine), Ok(gearbox)) = (v.params.engine.build(), v.params.gearbox.build()) else {
+        return Vec::new();
+    };
+    let curve = engine.full_load_curve();
     let (w_lo, w_hi) = (
-        curve.xs()[0].max(v.engine.idle_speed.0),
+        curve.xs()[0].max(engine.idle_speed.0),
         *curve.xs().last().unwrap_or(&0.0),
     );
     let mut out = Vec::new();
-    for gear in 1..=v.gearbox.gears() {
-        let ratio = v.gearbox.ratio(gear) * v.final_drive_ratio();
-        let eta = v.gearbox.efficiency(gear) * v.final_drive_efficiency();
+    for gear in 1..=gearbox.gears() {
+        let ratio = gearbox.ratio(gear) * v.final_drive_ratio();
+        let eta = gearbox.efficiency(gear) * v.final_drive_efficiency();
         let mut best = GearLimit {
             gear,
             max_grade_pct: f64::NEG_INFINITY,
@@ -75,7 +78,7 @@ pub fn max_grades(v: &Vehicle) -> Vec<GearLimit> {
         for k in 0..=n {
             let w = w_lo + (w_hi - w_lo) * k as f64 / n as f64;
             let speed = w * r / ratio;
-            let t = (v.engine.max_torque(RadPerSec(w)) - v.aux_torque(RadPerSec(w))).0;
+            let t = (engine.max_torque(RadPerSec(w)) - v.aux_torque(RadPerSec(w))).0;
             let force = t * ratio * eta / r - 0.5 * c.air_density * c.cda_m2 * speed * speed;
             let s = force / (m * g * (1.0 + f * f).sqrt());
             if s <= -1.0 || s >= 1.0 {

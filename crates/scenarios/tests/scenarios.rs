@@ -17,7 +17,7 @@ fn num(o: &Outcome, key: &str) -> f64 {
 }
 
 fn audit_closes(o: &Outcome) {
-    let a = energy_audit(&o.run.trace);
+    let a = energy_audit(&o.run.trace, &o.run.meters);
     assert!(a.engine_positive > 0.0);
     assert!(
         a.residual.abs() < 1e-3 * a.engine_positive,
@@ -99,7 +99,8 @@ fn per_gear_limit_balances_the_forces() {
     let ratio = p.gearbox.ratios[2] * p.final_drive.ratio;
     let eta = p.gearbox.efficiencies[2] * p.final_drive.efficiency;
     let speed = l.speed_kmh * KMH_TO_MPS;
-    let trac = (v.engine.max_torque(w) - v.aux_torque(w)).0 * ratio * eta / v.wheel_radius()
+    let trac = (v.params.engine.build().unwrap().max_torque(w) - v.aux_torque(w)).0 * ratio * eta
+        / v.wheel_radius()
         - 0.5 * c.air_density * c.cda_m2 * speed * speed;
     let a = (l.max_grade_pct / 100.0).atan();
     let resist = c.mass_kg * c.gravity * (a.sin() + c.rolling_coeff * a.cos());
@@ -128,7 +129,7 @@ fn wot_top_speed_matches_the_power_balance() {
     let r = v.wheel_radius();
     let excess = |s: f64| {
         let w = RadPerSec(s / r * ratio);
-        (v.engine.max_torque(w) - v.aux_torque(w)).0 * ratio * eta / r
+        (v.params.engine.build().unwrap().max_torque(w) - v.aux_torque(w)).0 * ratio * eta / r
             - c.rolling_coeff * c.mass_kg * c.gravity
             - 0.5 * c.air_density * c.cda_m2 * s * s
     };

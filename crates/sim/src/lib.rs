@@ -19,4 +19,4 @@ pub mod vehicle;
 
 pub use cycle::DriveCycle;
 pub use simulation::{RunConfig, RunResult, Simulation, Snapshot};
-pub use vehicle::{FuelParams, Vehicle, VehicleParams};
+pub use vehicle::{Assembly, FuelParams, Vehicle, VehicleParams};

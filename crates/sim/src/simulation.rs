@@ -59,6 +59,8 @@ pub struct RunResult {
     pub steps: u64,
     pub step_s: f64,
     pub duration_s: f64,
+    /// The vehicle's energy meters (signals, roles, audit keys): what the audit sums.
+    pub meters: Vec<drivelab_core::component::MeterSpec>,
 }
 
 /// What the vehicle is asked to follow (one per simulation: variant sizes do not matter).
@@ -206,7 +208,9 @@ impl Simulation {
             Record::All => (0..reg.len()).for_each(|i| add(SignalId(i as u16))),
             Record::Default => {
                 for n in DEFAULT_RECORDED {
-                    add(reg.lookup(n)?);
+                    if let Ok(id) = reg.lookup(n) {
+                        add(id);
+                    }
                 }
             }
             Record::Signals(list) => {
@@ -218,9 +222,14 @@ impl Simulation {
         for n in ALWAYS_RECORDED {
             add(reg.lookup(n)?);
         }
+        for m in reg.meters() {
+            add(reg.lookup(&m.signal)?);
+        }
         if vehicle.is_hybrid() {
             for n in HYBRID_RECORDED {
-                add(reg.lookup(n)?);
+                if let Ok(id) = reg.lookup(n) {
+                    add(id);
+                }
             }
         }
         let every = ((1.0 / cfg.record_hz) / cfg.step_s).round().max(1.0) as u64;
@@ -259,14 +268,11 @@ impl Simulation {
                 "a simulation that has not stepped yet",
             ));
         }
-        if !(v.is_finite() && v >= 0.0) || g > self.vehicle.gearbox.gears() {
+        if !(v.is_finite() && v >= 0.0) || g > self.vehicle.gears() {
             return Err(CoreError::param(
                 "initial state",
                 format!("{v} m/s in gear {g}"),
-                format!(
-                    "a speed ≥ 0 and a gear from 0 to {}",
-                    self.vehicle.gearbox.gears()
-                ),
+                format!("a speed ≥ 0 and a gear from 0 to {}", self.vehicle.gears()),
             ));
         }
         self.vehicle.set_rolling(g, v);
@@ -327,10 +333,9 @@ impl Simulation {
                 (v, (v_ahead - v) / self.preview, grade)
             }
             Targets::Distance(m) => {
-                let pid = self.vehicle.ids();
                 let (s, speed) = (
-                    self.vehicle.bus.get(pid.distance),
-                    self.vehicle.bus.get(pid.speed),
+                    self.vehicle.bus.get(self.vehicle.distance_id()),
+                    self.vehicle.bus.get(self.vehicle.speed_id()),
                 );
                 if self.step >= self.held.0 {
                     let (v, a, g) = m.step(s, speed, self.h * self.target_every as f64);
@@ -366,8 +371,7 @@ impl Simulation {
         self.write_targets(t);
         self.vehicle.control(t, self.h);
         // The plant reads the grade from the bus, so an override of Road_Grade_pct acts.
-        let grade = self.vehicle.bus.get(self.vehicle.scenario_ids().grade);
-        self.vehicle.plant_step(grade, self.h);
+        self.vehicle.plant_step(self.h);
         self.step += 1;
         let end = self.finished();
         let t1 = self.time();
@@ -411,6 +415,7 @@ impl Simulation {
     /// Ends the run and hands back the recording.
     pub fn into_result(self) -> RunResult {
         RunResult {
+            meters: self.vehicle.registry.meters().to_vec(),
             steps: self.step,
             step_s: self.h,
             duration_s: self.step as f64 * self.h,

@@ -27,11 +27,11 @@ fn neutral_coast_down_follows_the_tan_atan_law() {
         |t: f64| (a / b).sqrt() * ((v0 * (b / a).sqrt()).atan() - (a * b).sqrt() * t / m_eff).tan();
     let t_stop = m_eff / (a * b).sqrt() * (v0 * (b / a).sqrt()).atan();
     let h = 1e-3;
-    let speed_id = v.ids().speed;
+    let speed_id = v.speed_id();
     let mut stopped_at = None;
     let mut checked = 0;
     for k in 1..((t_stop + 20.0) / h) as u64 {
-        v.plant_step(0.0, h);
+        v.plant_step(h);
         let t = k as f64 * h;
         let s = v.bus.get(speed_id);
         assert!(s >= 0.0, "rolled backwards at t={t}");
@@ -94,14 +94,16 @@ fn gradeability_limit_matches_the_tractive_force() {
             reg.lookup("GearboxCmd_Gear_1").unwrap(),
             Override::Constant(1.0),
         );
-        let sid = v.ids().speed;
+        let sid = v.speed_id();
+        let grade = v.scenario_ids().grade;
+        v.bus.set(grade, grade_pct);
         // Let the turbo build the torque up, then measure over one second.
         for _ in 0..3000 {
-            v.plant_step(grade_pct, 1e-3);
+            v.plant_step(1e-3);
         }
         let s0 = v.bus.get(sid);
         for _ in 0..1000 {
-            v.plant_step(grade_pct, 1e-3);
+            v.plant_step(1e-3);
         }
         v.bus.get(sid) - s0
     };
@@ -222,9 +224,9 @@ fn loss_maps_reproduce_constant_efficiencies() {
         Simulation::new(p, common::cycle("manhattan_bus"), &RunConfig::default())
             .unwrap()
             .run()
-            .trace
     };
-    let (a, b) = (run(&eff), run(&map));
+    let (ra, rb) = (run(&eff), run(&map));
+    let (a, b) = (&ra.trace, &rb.trace);
     let d = |tr: &drivelab_core::trace::Trace, n: &str| {
         let c = tr.column(n).unwrap();
         c[c.len() - 1] - c[0]
@@ -245,7 +247,7 @@ fn loss_maps_reproduce_constant_efficiencies() {
         "distance {}",
         rel("Vehicle_Distance_m")
     );
-    let audit = drivelab_analysis::energy_audit(&b);
+    let audit = drivelab_analysis::energy_audit(b, &rb.meters);
     assert!(
         audit.residual.abs() < 1e-6 * audit.engine_positive,
         "residual {} kWh",

@@ -11,7 +11,10 @@
 /// `Err(row)`: the original row that is a combination of the others.
 pub fn invert(a: &mut [f64], n: usize) -> Result<(), usize> {
     debug_assert_eq!(a.len(), n * n);
-    let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(f64::MIN_POSITIVE);
+    let scale = a
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.abs()))
+        .max(f64::MIN_POSITIVE);
     let mut inv = vec![0.0; n * n];
     for i in 0..n {
         inv[i * n + i] = 1.0;

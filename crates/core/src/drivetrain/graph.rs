@@ -355,10 +355,8 @@ impl GraphSolver {
                 p[ra.max(rb)] = ra.min(rb);
             }
         };
-        let entries: Vec<([(usize, f64, f64); 3], usize)> = cons
-            .iter()
-            .map(|&c| self.con_entries(t, inp, c))
-            .collect();
+        let entries: Vec<([(usize, f64, f64); 3], usize)> =
+            cons.iter().map(|&c| self.con_entries(t, inp, c)).collect();
         for (e, m) in &entries {
             for j in 1..*m {
                 join(&mut parent, e[0].0, e[j].0);
@@ -709,7 +707,8 @@ impl GraphSolver {
                     0.0
                 };
                 let dw = self.speed[s.a.0] - self.speed[s.b.0];
-                s.stiffness * (self.twist[si] - half) + (0.25 * s.stiffness * h + 0.5 * s.damping) * dw
+                s.stiffness * (self.twist[si] - half)
+                    + (0.25 * s.stiffness * h + 0.5 * s.damping) * dw
             };
             self.spring_t0[si] = t0;
             self.r[s.a.0] -= t0;

@@ -134,7 +134,11 @@ impl Topology {
     pub fn validate(&self) -> Result<(), CoreError> {
         let n = self.bodies.len();
         if n == 0 {
-            return Err(CoreError::param("drivetrain", "no bodies", "at least one body"));
+            return Err(CoreError::param(
+                "drivetrain",
+                "no bodies",
+                "at least one body",
+            ));
         }
         for (name, j) in &self.bodies {
             if !(j.is_finite() && *j > 0.0) {
@@ -170,7 +174,11 @@ impl Topology {
             if e.is_finite() && e > 0.0 && e <= 1.0 {
                 Ok(())
             } else {
-                Err(CoreError::param(what.to_string(), e, "an efficiency in (0, 1]"))
+                Err(CoreError::param(
+                    what.to_string(),
+                    e,
+                    "an efficiency in (0, 1]",
+                ))
             }
         };
         for g in &self.gears {
@@ -253,7 +261,11 @@ impl Topology {
     fn is_chain3(&self) -> bool {
         self.bodies.len() == 3
             && self.gears.len() == 1
-            && self.gears[0] == GearSpec { a: BodyId(1), b: BodyId(2) }
+            && self.gears[0]
+                == GearSpec {
+                    a: BodyId(1),
+                    b: BodyId(2),
+                }
             && self.frictions.len() == 1
             && self.frictions[0].a == BodyId(0)
             && self.frictions[0].b == Some(BodyId(1))
@@ -335,6 +347,8 @@ enum Solver {
 pub struct Drivetrain {
     topology: Topology,
     solver: Solver,
+    /// Every body's speed (a mirror of the solver's, read without a dispatch).
+    speed: Vec<f64>,
     /// This step's inputs (write before [`Drivetrain::step`]).
     pub inputs: Inputs,
     outputs: Outputs,
@@ -378,6 +392,7 @@ impl Drivetrain {
             Solver::Graph(Box::new(graph::GraphSolver::new(&topology)))
         };
         Ok(Self {
+            speed: vec![0.0; topology.bodies.len()],
             topology,
             solver,
             inputs,
@@ -400,18 +415,87 @@ impl Drivetrain {
     pub fn is_chain(&self) -> bool {
         matches!(self.solver, Solver::Chain3 { .. })
     }
-    /// The last step's outputs.
+    /// The last step's outputs of the couplings the chain solver does not have, and of every
+    /// coupling in the general solver (the chain's gear, clutch, ground and external works
+    /// are read through the accessors below).
     #[inline]
     pub fn outputs(&self) -> &Outputs {
         &self.outputs
+    }
+    /// Ground friction torque on body `b` (N·m) and its work (J) over the last step.
+    #[inline]
+    pub fn ground_out(&self, b: usize) -> (f64, f64) {
+        match &self.solver {
+            Solver::Chain3 { res, .. } => (res.ground_torque[b], res.ground_work[b]),
+            Solver::Graph(_) => (self.outputs.ground_torque[b], self.outputs.ground_work[b]),
+        }
+    }
+    /// Work of body `b`'s external torque over the last step, J.
+    #[inline]
+    pub fn external_work(&self, b: usize) -> f64 {
+        match &self.solver {
+            Solver::Chain3 { res, .. } => res.external_work[b],
+            Solver::Graph(_) => self.outputs.external_work[b],
+        }
+    }
+    /// Gear `g`'s torque in, torque out (N·m) and loss (J) over the last step.
+    #[inline]
+    pub fn gear_out(&self, g: usize) -> (f64, f64, f64) {
+        match &self.solver {
+            Solver::Chain3 { res, .. } => (
+                res.coupling_in[1],
+                res.coupling_out[1],
+                res.coupling_loss[1],
+            ),
+            Solver::Graph(_) => self.outputs.gears[g],
+        }
+    }
+    /// Friction element `f`'s torque (N·m) and loss (J) over the last step.
+    #[inline]
+    pub fn friction_out(&self, f: usize) -> (f64, f64) {
+        match &self.solver {
+            Solver::Chain3 { res, .. } => (res.coupling_in[0], res.coupling_loss[0]),
+            Solver::Graph(_) => self.outputs.frictions[f],
+        }
+    }
+    /// ΔKE the last step should have produced: every work minus every loss (a check).
+    pub fn step_balance(&self) -> f64 {
+        let n = self.len();
+        let o = &self.outputs;
+        (0..n)
+            .map(|b| self.external_work(b) + self.ground_out(b).1)
+            .sum::<f64>()
+            - (0..self.topology.gears.len())
+                .map(|g| self.gear_out(g).2)
+                .sum::<f64>()
+            - (0..self.topology.frictions.len())
+                .map(|f| self.friction_out(f).1)
+                .sum::<f64>()
+            - o.planetaries.iter().map(|p| p.1).sum::<f64>()
+            - o.springs.iter().map(|s| s.1).sum::<f64>()
+            - o.fluids.iter().sum::<f64>()
     }
 
     /// Speed of a body, rad/s.
     #[inline]
     pub fn speed(&self, b: BodyId) -> f64 {
+        self.speed[b.0]
+    }
+    /// Every body's speed, rad/s.
+    #[inline]
+    pub fn speeds(&self) -> &[f64] {
+        &self.speed
+    }
+    /// Copies the solver's speeds into the mirror.
+    #[inline]
+    fn sync(&mut self) {
         match &self.solver {
-            Solver::Chain3 { line, .. } => line.speed(b.0),
-            Solver::Graph(g) => g.speed[b.0],
+            Solver::Chain3 { line, .. } => {
+                for k in 0..3 {
+                    self.speed[k] = line.speed(k);
+                }
+            }
+            Solver::Graph(g) => self.speed.copy_from_slice(&g.speed),
         }
     }
     /// Sets a body's speed (initial conditions; events go through [`Drivetrain::engage`]).
@@ -420,6 +504,7 @@ impl Drivetrain {
             Solver::Chain3 { line, .. } => line.set_speed(b.0, w),
             Solver::Graph(g) => g.speed[b.0] = w,
         }
+        self.speed[b.0] = w;
     }
     /// Inertia of a body, kg·m².
     #[inline]
@@ -477,6 +562,12 @@ impl Drivetrain {
     /// synchroniser or dog clutch closing): a perfectly plastic impact that conserves angular
     /// momentum reduced to its output. Returns the kinetic energy it dissipates (≥ 0, J).
     pub fn engage(&mut self, gi: usize, ratio: f64) -> f64 {
+        let loss = self.engage_impact(gi, ratio);
+        self.sync();
+        loss
+    }
+
+    fn engage_impact(&mut self, gi: usize, ratio: f64) -> f64 {
         let GearSpec { a, b } = self.topology.gears[gi];
         match &mut self.solver {
             Solver::Chain3 { line, .. } => line.engage(a.0, ratio),
@@ -494,7 +585,7 @@ impl Drivetrain {
     }
 
     /// Advances by one step of `h` seconds with [`Drivetrain::inputs`].
-    #[inline]
+    #[inline(always)]
     pub fn step(&mut self, h: f64) {
         match &mut self.solver {
             Solver::Chain3 { line, res } => {
@@ -528,11 +619,16 @@ impl Drivetrain {
                     o.ground_work[k] = res.ground_work[k];
                 }
                 o.frictions[0] = (res.coupling_in[0], res.coupling_loss[0]);
-                o.gears[0] = (res.coupling_in[1], res.coupling_out[1], res.coupling_loss[1]);
+                o.gears[0] = (
+                    res.coupling_in[1],
+                    res.coupling_out[1],
+                    res.coupling_loss[1],
+                );
                 o.iterations = res.iterations;
             }
             Solver::Graph(g) => g.step(&self.topology, &self.inputs, h, &mut self.outputs),
         }
+        self.sync();
     }
 
     /// Sets the speeds of every body from the speed `w` of body `from`, through every coupling
@@ -553,18 +649,18 @@ impl Drivetrain {
         }
         loop {
             let mut changed = false;
-            let pair = |a: usize, b: usize, ratio: f64, known: &mut Vec<Option<f64>>| {
-                match (known[a], known[b]) {
-                    (Some(x), None) => {
-                        known[b] = Some(x / ratio);
-                        true
-                    }
-                    (None, Some(y)) => {
-                        known[a] = Some(y * ratio);
-                        true
-                    }
-                    _ => false,
+            let pair = |a: usize, b: usize, ratio: f64, known: &mut Vec<Option<f64>>| match (
+                known[a], known[b],
+            ) {
+                (Some(x), None) => {
+                    known[b] = Some(x / ratio);
+                    true
                 }
+                (None, Some(y)) => {
+                    known[a] = Some(y * ratio);
+                    true
+                }
+                _ => false,
             };
             for (gi, g) in t.gears.iter().enumerate() {
                 let gi_ = self.inputs.gears[gi];

@@ -8,13 +8,7 @@ use proptest::prelude::*;
 /// Sum of every work and loss of the last step, the work taken by the compliant shafts
 /// included: ΔKE must equal it exactly.
 fn step_works(d: &Drivetrain) -> f64 {
-    let o = d.outputs();
-    o.external_work.iter().sum::<f64>() + o.ground_work.iter().sum::<f64>()
-        - o.gears.iter().map(|g| g.2).sum::<f64>()
-        - o.frictions.iter().map(|f| f.1).sum::<f64>()
-        - o.planetaries.iter().map(|p| p.1).sum::<f64>()
-        - o.springs.iter().map(|s| s.1).sum::<f64>()
-        - o.fluids.iter().sum::<f64>()
+    d.step_balance()
 }
 
 /// A body, a clutch and a gear to a wheel body: the conventional chain.
@@ -69,7 +63,7 @@ fn graph_lock_up_time_matches_closed_form_without_chatter() {
         while time < 2.0 * t_lock {
             d.step(h);
             time += h;
-            assert!(d.outputs().frictions[0].0.abs() <= tc * (1.0 + 1e-12));
+            assert!(d.friction_out(0).0.abs() <= tc * (1.0 + 1e-12));
             let s = d.friction_state(0);
             if s != prev {
                 changes += 1;
@@ -91,7 +85,12 @@ fn graph_lock_up_time_matches_closed_form_without_chatter() {
 /// set's torques do no net work; with η₀ < 1 its loss is positive and the energy closes.
 #[test]
 fn planetary_set_follows_willis_and_balances_power() {
-    for (held, eta) in [("ring", 1.0), ("carrier", 1.0), ("ring", 0.97), ("carrier", 0.97)] {
+    for (held, eta) in [
+        ("ring", 1.0),
+        ("carrier", 1.0),
+        ("ring", 0.97),
+        ("carrier", 0.97),
+    ] {
         let mut t = Topology::default();
         let s = t.body("sun", 0.1);
         let r = t.body("ring", 0.3);
@@ -139,7 +138,10 @@ fn planetary_set_follows_willis_and_balances_power() {
             assert!((wr + ws / k).abs() < 1e-9 * ws);
         }
         let dke = d.kinetic_energy() - e0;
-        assert!((dke - sum).abs() < 1e-7 * sum.abs(), "{held} {eta}: ΔKE {dke} vs {sum}");
+        assert!(
+            (dke - sum).abs() < 1e-7 * sum.abs(),
+            "{held} {eta}: ΔKE {dke} vs {sum}"
+        );
         e0 = 0.0;
         let _ = e0;
     }
@@ -192,7 +194,10 @@ fn compliant_shaft_frequency_and_damping_match_closed_form() {
         let periods: Vec<f64> = crossings.windows(2).map(|w| w[1] - w[0]).collect();
         let f = 1.0 / (periods.iter().sum::<f64>() / periods.len() as f64);
         let f_d = f_n * (1.0 - zeta * zeta).sqrt();
-        assert!((f - f_d).abs() < 0.005 * f_d, "ζ {zeta}: {f} Hz vs {f_d} Hz");
+        assert!(
+            (f - f_d).abs() < 0.005 * f_d,
+            "ζ {zeta}: {f} Hz vs {f_d} Hz"
+        );
         // Energy: kinetic + spring + what the damper took is what there was, and the work
         // into the shaft is its stored energy plus its damping.
         let e = d.kinetic_energy() + d.spring_energy();
@@ -207,10 +212,14 @@ fn compliant_shaft_frequency_and_damping_match_closed_form() {
             // Logarithmic decrement over successive twist peaks.
             let n = 4;
             let delta = (peaks[0] / peaks[n]).ln() / n as f64;
-            let z = delta / (4.0 * std::f64::consts::PI * std::f64::consts::PI + delta * delta).sqrt();
+            let z =
+                delta / (4.0 * std::f64::consts::PI * std::f64::consts::PI + delta * delta).sqrt();
             assert!((z - zeta).abs() < 0.01 * zeta + 1e-4, "ζ {z} vs {zeta}");
         } else {
-            assert!(dissipated.abs() < 1e-9 * e_start, "an undamped shaft loses nothing");
+            assert!(
+                dissipated.abs() < 1e-9 * e_start,
+                "an undamped shaft loses nothing"
+            );
         }
     }
 }
@@ -306,7 +315,11 @@ fn energy_closes_with_every_coupling_type() {
     for step in 0..6000 {
         let (we, wt) = (d.speed(e), d.speed(tb));
         // A converter-like law: pump torque ∝ ω_p², turbine torque × (2 − ν).
-        let nu = if we > 1.0 { (wt / we).clamp(0.0, 1.0) } else { 0.0 };
+        let nu = if we > 1.0 {
+            (wt / we).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let tp = 0.01 * we * we * (1.0 - nu);
         d.inputs.fluids[0] = (-tp, tp * (2.0 - nu).min(2.0) * 0.9);
         d.inputs.torque[e.0] = if step < 3000 { 150.0 } else { -20.0 };
@@ -323,12 +336,19 @@ fn energy_closes_with_every_coupling_type() {
     }
     let stored = d.kinetic_energy() - e0;
     let err = stored - sum;
-    assert!(err.abs() < 1e-6 * sum.abs().max(1.0), "ΔKE {stored} vs works {sum}");
+    assert!(
+        err.abs() < 1e-6 * sum.abs().max(1.0),
+        "ΔKE {stored} vs works {sum}"
+    );
     // What the shaft took is its stored energy and its damping, up to the energy of the
     // backlash contacts closing within a step (a discretisation error, small).
     let (w, dmp): (f64, f64) = (spring_work_sum, spring_damping_sum);
     assert!(dmp >= 0.0);
-    assert!((w - dmp - d.spring_energy()).abs() < 1e-3 * w.abs().max(1.0), "{w} {dmp} {}", d.spring_energy());
+    assert!(
+        (w - dmp - d.spring_energy()).abs() < 1e-3 * w.abs().max(1.0),
+        "{w} {dmp} {}",
+        d.spring_energy()
+    );
 }
 
 /// A clutch across two members that a stuck brake and the set already hold together is
@@ -375,7 +395,10 @@ fn bad_topologies_are_refused_with_the_shaft_named() {
     let mut t = chain([1.0, 0.1, 100.0]);
     t.body("prop_shaft", 0.2);
     let e = Drivetrain::new(t, false).unwrap_err().to_string();
-    assert!(e.contains("prop_shaft") && e.contains("free-floating"), "{e}");
+    assert!(
+        e.contains("prop_shaft") && e.contains("free-floating"),
+        "{e}"
+    );
     let mut t = chain([1.0, 0.0, 100.0]);
     t.bodies[1].1 = 0.0;
     let e = Drivetrain::new(t, false).unwrap_err().to_string();
@@ -483,7 +506,7 @@ proptest! {
             d.step(h);
             sum += step_works(&d);
             for (fi, cap) in caps.iter().enumerate() {
-                prop_assert!(d.outputs().frictions[fi].0.abs() <= cap * (1.0 + 1e-9) + 1e-9);
+                prop_assert!(d.friction_out(fi).0.abs() <= cap * (1.0 + 1e-9) + 1e-9);
             }
             for b in 0..4 {
                 prop_assert!(d.speed(BodyId(b)).is_finite());

@@ -629,6 +629,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             full_load_upshift_rpm: Some(up_fl),
             full_load_downshift_rpm: Some(down_fl),
         },
+        topology: Default::default(),
     };
     params.validate().map_err(|e| {
         IoError::content(
