@@ -45,6 +45,17 @@ use crate::CoreError;
 /// Rate of the quasi-static refresh, Hz.
 pub const QUASI_STATIC_HZ: f64 = 100.0;
 
+/// Most shafts, bodies, and torque or ground-friction contributions a plant may have. The
+/// per-step data lives in fixed arrays of these sizes (powers of two, so an index masked by
+/// `N − 1` needs no bounds check: ids are checked against the counts once, at assembly).
+pub const MAX_SHAFTS: usize = 32;
+pub const MAX_SLOTS: usize = 64;
+
+#[inline(always)]
+fn ix<const N: usize>(i: usize) -> usize {
+    i & (N - 1)
+}
+
 /// Which shaft each component's port is on: `(component, port) → shaft`, where the vehicle's
 /// topology says so (otherwise each component's default).
 pub type Ports = Vec<(String, String, String)>;
@@ -59,7 +70,7 @@ struct Shaft {
     via: Option<usize>,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy, Default)]
 struct TorqueSlot {
     shaft: usize,
     value: f64,
@@ -71,7 +82,7 @@ struct TorqueSlot {
     lumped: Option<(f64, f64)>,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy, Default)]
 struct GroundSlot {
     shaft: usize,
     value: f64,
@@ -387,20 +398,27 @@ impl Connect<'_> {
 pub struct PlantState {
     pub(crate) dt: Drivetrain,
     shafts: Vec<Shaft>,
-    torques: Vec<TorqueSlot>,
-    grounds: Vec<GroundSlot>,
+    /// Each shaft's body and gain, and each body's speed now and at the step's start (fixed
+    /// arrays for the hot path).
+    shaft_body: [usize; MAX_SHAFTS],
+    shaft_gain: [f64; MAX_SHAFTS],
+    speed: [f64; MAX_SHAFTS],
+    start_speed: [f64; MAX_SHAFTS],
+    n_bodies: usize,
+    n_torques: usize,
+    n_grounds: usize,
+    torques: [TorqueSlot; MAX_SLOTS],
+    grounds: [GroundSlot; MAX_SLOTS],
     inertias: Vec<InertiaSlot>,
     gears: Vec<GearSlot>,
     composites: Vec<Composite>,
     /// Torque and ground slots are kept sorted by body (registration order within a body);
     /// `*_pos` maps an id to its slot, `*_range` gives each body's slots.
-    torque_pos: Vec<u32>,
-    torque_range: Vec<(u32, u32)>,
-    ground_pos: Vec<u32>,
-    ground_range: Vec<(u32, u32)>,
+    torque_pos: [usize; MAX_SLOTS],
+    ground_pos: [usize; MAX_SLOTS],
+    ground_range: Vec<(usize, usize)>,
     /// Torque slots on lumped shafts with the fixed gear (slot) they pass.
     lumped_torques: Vec<(usize, usize)>,
-    start: Vec<f64>,
     h: f64,
     inv_h: f64,
     quasi: Quasi,
@@ -415,15 +433,21 @@ pub struct PlantState {
 }
 
 impl PlantState {
-    #[inline]
+    #[inline(always)]
     fn shaft_speed(&self, s: ShaftId) -> f64 {
-        let sh = &self.shafts[s.0 as usize];
-        sh.gain * self.dt.speeds()[sh.body]
+        let i = ix::<MAX_SHAFTS>(s.0 as usize);
+        self.shaft_gain[i] * self.speed[ix::<MAX_SHAFTS>(self.shaft_body[i])]
     }
-    #[inline]
+    #[inline(always)]
     fn shaft_start(&self, s: ShaftId) -> f64 {
-        let sh = &self.shafts[s.0 as usize];
-        sh.gain * self.start[sh.body]
+        let i = ix::<MAX_SHAFTS>(s.0 as usize);
+        self.shaft_gain[i] * self.start_speed[ix::<MAX_SHAFTS>(self.shaft_body[i])]
+    }
+    /// Copies the drivetrain's speeds into the fixed mirror.
+    #[inline(always)]
+    fn sync_speeds(&mut self) {
+        let nb = self.n_bodies;
+        self.speed[..nb].copy_from_slice(&self.dt.speeds()[..nb]);
     }
     fn body_inertia(&self, body: usize) -> f64 {
         let mut j = 0.0;
@@ -512,18 +536,38 @@ impl Forward<'_> {
     /// on the shaft acts `gain` times larger at the body.
     #[inline]
     pub fn gain(&self, s: ShaftId) -> f64 {
-        self.st.shafts[s.0 as usize].gain
+        self.st.shaft_gain[ix::<MAX_SHAFTS>(s.0 as usize)]
     }
-    #[inline]
+    /// The torque on a shaft this step, N·m (set once per step; a torque not set in a step
+    /// is zero).
+    #[inline(always)]
     pub fn set_torque(&mut self, t: TorqueId, v: f64) {
-        let i = self.st.torque_pos[t.0 as usize] as usize;
-        self.st.torques[i].value = v;
+        let i = self.st.torque_pos[ix::<MAX_SLOTS>(t.0 as usize)];
+        let slot = &mut self.st.torques[ix::<MAX_SLOTS>(i)];
+        slot.value = v;
+        let at = match slot.lumped {
+            None => v,
+            Some((gain, e)) => {
+                let v = v * gain;
+                if v >= 0.0 {
+                    v * e
+                } else {
+                    v / e
+                }
+            }
+        };
+        slot.at_body = at;
+        self.st.dt.inputs.torque[slot.body] += at;
     }
-    /// A ground friction capacity at its shaft, N·m (≥ 0).
-    #[inline]
+    /// A ground friction capacity at its shaft this step, N·m (≥ 0; set once per step, zero
+    /// when not set).
+    #[inline(always)]
     pub fn set_ground(&mut self, g: GroundId, v: f64) {
-        let i = self.st.ground_pos[g.0 as usize] as usize;
-        self.st.grounds[i].value = v;
+        let i = self.st.ground_pos[ix::<MAX_SLOTS>(g.0 as usize)];
+        let slot = &mut self.st.grounds[ix::<MAX_SLOTS>(i)];
+        slot.value = v;
+        slot.cap = slot.at_body();
+        self.st.dt.inputs.ground[slot.body] += slot.cap;
     }
     /// Changes an inertia; the body's inertia follows at once.
     pub fn set_inertia(&mut self, i: InertiaId, v: f64) {
@@ -565,7 +609,9 @@ impl Forward<'_> {
         match self.st.gears[g.0 as usize].dt {
             Some(d) => {
                 let r = self.st.dt.inputs.gears[d].ratio;
-                self.st.dt.engage(d, r)
+                let loss = self.st.dt.engage(d, r);
+                self.st.sync_speeds();
+                loss
             }
             None => 0.0,
         }
@@ -641,6 +687,7 @@ impl Forward<'_> {
         let sh = &self.st.shafts[s.0 as usize];
         let (body, wb) = (sh.body, w / sh.gain);
         self.st.dt.set_speed(BodyId(body), wb);
+        self.st.sync_speeds();
     }
     /// Asks the drivetrain to roll with shaft `s` at `w` rad/s (a rolling start; every other
     /// body follows through the couplings engaged in the setup).
@@ -649,6 +696,7 @@ impl Forward<'_> {
         let (body, wb) = (sh.body, w / sh.gain);
         self.st.load_gears();
         self.st.dt.propagate_speed(BodyId(body), wb);
+        self.st.sync_speeds();
     }
 }
 
@@ -770,13 +818,14 @@ impl After<'_> {
     /// (J, ≥ 0) over the step.
     #[inline]
     pub fn ground(&self, g: GroundId) -> (f64, f64) {
-        let s = &self.st.grounds[self.st.ground_pos[g.0 as usize] as usize];
+        let s =
+            &self.st.grounds[ix::<MAX_SLOTS>(self.st.ground_pos[ix::<MAX_SLOTS>(g.0 as usize)])];
         (s.torque, s.work)
     }
     /// The torque a component's torque input put on its body last step, N·m.
     #[inline]
     pub fn torque_at_body(&self, t: TorqueId) -> f64 {
-        self.st.torques[self.st.torque_pos[t.0 as usize] as usize].at_body
+        self.st.torques[ix::<MAX_SLOTS>(self.st.torque_pos[ix::<MAX_SLOTS>(t.0 as usize)])].at_body
     }
     /// Total power drawn from the DC bus this step, W.
     #[inline]
@@ -1036,7 +1085,16 @@ impl<S: ComponentSet> Plant<S> {
             st.h = h;
             st.inv_h = 1.0 / h;
         }
-        st.start.copy_from_slice(st.dt.speeds());
+        let nb = st.n_bodies;
+        st.start_speed[..nb].copy_from_slice(&st.speed[..nb]);
+        st.dt.inputs.torque.iter_mut().for_each(|t| *t = 0.0);
+        st.dt.inputs.ground.iter_mut().for_each(|g| *g = 0.0);
+        for t in st.torques[..st.n_torques].iter_mut() {
+            t.at_body = 0.0;
+        }
+        for g in st.grounds[..st.n_grounds].iter_mut() {
+            g.cap = 0.0;
+        }
         st.brake_taken = 0.0;
         st.dc.drawn = 0.0;
         st.quasi.state = None;
@@ -1046,6 +1104,7 @@ impl<S: ComponentSet> Plant<S> {
         }
         load_inputs(st);
         st.dt.step(h);
+        st.sync_speeds();
         unpack(st);
         self.comps.after(st, bus);
         bus.set_raw(st.kinetic_id, st.dt.kinetic_energy());
@@ -1243,39 +1302,62 @@ fn lump(l: Layout, kinetic_id: SignalId, general: bool) -> Result<PlantState, Co
         g.body = sh.body;
         g.lumped = sh.via.map(|_| sh.gain);
     }
+    if ns > MAX_SHAFTS || torques.len() > MAX_SLOTS || grounds.len() > MAX_SLOTS {
+        return Err(CoreError::param(
+            "drivetrain",
+            format!(
+                "{ns} shafts, {} torques, {} ground frictions",
+                torques.len(),
+                grounds.len()
+            ),
+            format!("at most {MAX_SHAFTS} shafts and {MAX_SLOTS} of each contribution"),
+        ));
+    }
     // Sort by body, keeping registration order within a body (a stable sort).
-    fn by_body<T: Clone>(
-        v: Vec<T>,
-        body: impl Fn(&T) -> usize,
-        nb: usize,
-    ) -> (Vec<T>, Vec<u32>, Vec<(u32, u32)>) {
+    type Sorted<T> = ([T; MAX_SLOTS], [usize; MAX_SLOTS], Vec<(usize, usize)>);
+    fn by_body<T: Copy + Default>(v: Vec<T>, body: impl Fn(&T) -> usize, nb: usize) -> Sorted<T> {
         let mut idx: Vec<usize> = (0..v.len()).collect();
         idx.sort_by_key(|&i| body(&v[i]));
-        let mut pos = vec![0u32; v.len()];
+        let mut pos = [0usize; MAX_SLOTS];
+        let mut sorted = [T::default(); MAX_SLOTS];
         for (p, &i) in idx.iter().enumerate() {
-            pos[i] = p as u32;
+            pos[i] = p;
+            sorted[p] = v[i];
         }
-        let sorted: Vec<T> = idx.iter().map(|&i| v[i].clone()).collect();
-        let mut range = vec![(0u32, 0u32); nb];
+        let mut range = vec![(0usize, 0usize); nb];
         let mut k = 0;
         for (b, r) in range.iter_mut().enumerate() {
             let start = k;
-            while k < sorted.len() && body(&sorted[k]) == b {
+            while k < v.len() && body(&sorted[k]) == b {
                 k += 1;
             }
-            *r = (start as u32, k as u32);
+            *r = (start, k);
         }
         (sorted, pos, range)
     }
     let (torques, torque_pos, torque_range) = by_body(torques, |t| t.body, nb);
-    let lumped_torques = torques
+    let n_torques = torque_range.last().map_or(0, |r| r.1);
+    let lumped_torques = torques[..n_torques]
         .iter()
         .enumerate()
         .filter_map(|(ti, t)| shafts[t.shaft].via.map(|g| (ti, g)))
         .collect();
     let (grounds, ground_pos, ground_range) = by_body(grounds, |g| g.body, nb);
+    let mut shaft_body = [0usize; MAX_SHAFTS];
+    let mut shaft_gain = [0.0; MAX_SHAFTS];
+    for (k, sh) in shafts.iter().enumerate() {
+        shaft_body[k] = sh.body;
+        shaft_gain[k] = sh.gain;
+    }
     let mut st = PlantState {
         dt,
+        shaft_body,
+        shaft_gain,
+        speed: [0.0; MAX_SHAFTS],
+        start_speed: [0.0; MAX_SHAFTS],
+        n_bodies: nb,
+        n_torques,
+        n_grounds: ground_range.last().map_or(0, |r| r.1),
         shafts,
         torques,
         grounds,
@@ -1283,11 +1365,10 @@ fn lump(l: Layout, kinetic_id: SignalId, general: bool) -> Result<PlantState, Co
         gears,
         composites,
         torque_pos,
-        torque_range,
+
         ground_pos,
         ground_range,
         lumped_torques,
-        start: vec![0.0; nb],
         h: 0.0,
         inv_h: 0.0,
         quasi: Quasi::default(),
@@ -1305,37 +1386,10 @@ fn lump(l: Layout, kinetic_id: SignalId, general: bool) -> Result<PlantState, Co
     Ok(st)
 }
 
-/// Sums the contributions into the drivetrain's inputs.
+/// The drivetrain's gear inputs (its torques and ground frictions were summed as the
+/// components set them, in their order).
 #[inline(always)]
 fn load_inputs(st: &mut PlantState) {
-    let inp = &mut st.dt.inputs;
-    for (b, &(s, e)) in st.torque_range.iter().enumerate() {
-        let mut acc = 0.0;
-        for t in &mut st.torques[s as usize..e as usize] {
-            let v = match t.lumped {
-                None => t.value,
-                Some((gain, e)) => {
-                    let v = t.value * gain;
-                    if v >= 0.0 {
-                        v * e
-                    } else {
-                        v / e
-                    }
-                }
-            };
-            t.at_body = v;
-            acc += v;
-        }
-        inp.torque[b] = acc;
-    }
-    for (b, &(s, e)) in st.ground_range.iter().enumerate() {
-        let mut acc = 0.0;
-        for g in &mut st.grounds[s as usize..e as usize] {
-            g.cap = g.at_body();
-            acc += g.cap;
-        }
-        inp.ground[b] = acc;
-    }
     st.load_gears();
 }
 
@@ -1353,7 +1407,7 @@ fn unpack(st: &mut PlantState) {
         let cap = st.dt.inputs.ground[b];
         let inv_cap = if cap > 0.0 { 1.0 / cap } else { 0.0 };
         let per_cap = ground * inv_cap;
-        let slots = &mut st.grounds[s as usize..e as usize];
+        let slots = &mut st.grounds[s..e];
         let mut rest = ground;
         let mut rem = slots.len() - 1;
         let mut has_rem = false;
@@ -1404,7 +1458,7 @@ fn unpack(st: &mut PlantState) {
     for &(ti, g) in &st.lumped_torques {
         let t = &st.torques[ti];
         let sh = &st.shafts[t.shaft];
-        let wm = 0.5 * (st.start[sh.body] + st.dt.speed(BodyId(sh.body)));
+        let wm = 0.5 * (st.start_speed[sh.body] + st.speed[sh.body]);
         st.gears[g].out.2 += (t.value * sh.gain - t.at_body) * wm * h;
     }
 }

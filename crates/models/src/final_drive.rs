@@ -97,6 +97,8 @@ pub struct FinalDriveComponent {
     ground: Option<GroundId>,
     torque_in: Option<SignalId>,
     id: SignalId,
+    /// The loss map's drag now (held between refreshes), N·m at the input.
+    drag: f64,
     t_last: f64,
     loss: f64,
 }
@@ -110,6 +112,7 @@ impl FinalDriveComponent {
             ground: None,
             torque_in: None,
             id: SignalId(0),
+            drag: 0.0,
             t_last: 0.0,
             loss: 0.0,
         }
@@ -156,9 +159,9 @@ impl Component for FinalDriveComponent {
                     Some(id) => s.bus().get(id),
                     None => self.t_last,
                 };
-                let loss = m.loss(s.start_speed(self.input), t);
-                s.set_ground(g, loss);
+                self.drag = m.loss(s.start_speed(self.input), t);
             }
+            s.set_ground(g, self.drag);
         }
     }
     #[inline(always)]

@@ -38,6 +38,8 @@ pub struct RunConfig {
     pub preview_s: f64,
     /// Signal overrides by name.
     pub overrides: Vec<(String, Override)>,
+    /// How the vehicle is assembled (the defaults; the others cross-check the fast paths).
+    pub assembly: crate::vehicle::Assembly,
 }
 
 impl Default for RunConfig {
@@ -48,6 +50,7 @@ impl Default for RunConfig {
             record: Record::Default,
             preview_s: 1.0,
             overrides: Vec::new(),
+            assembly: Default::default(),
         }
     }
 }
@@ -191,7 +194,7 @@ impl Simulation {
                 "a preview time > 0 s",
             ));
         }
-        let mut vehicle = Vehicle::build(params)?;
+        let mut vehicle = Vehicle::build_with(params, cfg.assembly)?;
         vehicle.set_step(cfg.step_s);
         for (name, o) in &cfg.overrides {
             let id = vehicle.registry.lookup(name)?;

@@ -231,7 +231,7 @@ fn loss_maps_reproduce_constant_efficiencies() {
         let c = tr.column(n).unwrap();
         c[c.len() - 1] - c[0]
     };
-    let rel = |n: &str| (d(&b, n) - d(&a, n)).abs() / d(&a, n).abs();
+    let rel = |n: &str| (d(b, n) - d(a, n)).abs() / d(a, n).abs();
     assert!(
         rel("Gearbox_Loss_J") < 0.02,
         "gearbox loss {}",

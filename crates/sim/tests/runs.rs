@@ -118,3 +118,54 @@ proptest! {
         prop_assert!(delta(tr, "Vehicle_Distance_m") > 100.0, "the bus drove");
     }
 }
+
+/// The fast paths change nothing: the city bus on Manhattan assembled with its typed
+/// component set and the chain solver, with the boxed component list, and with the general
+/// drivetrain solver — the same trace (bit for bit for the component paths; within 1e-9 for
+/// the other solver, which reaches the same end speeds by another sequence of operations).
+#[test]
+fn assembly_fast_paths_match_the_general_ones() {
+    use drivelab_sim::Assembly;
+    let p = common::city_bus();
+    let run = |assembly: Assembly| {
+        let cfg = RunConfig {
+            assembly,
+            ..RunConfig::default()
+        };
+        Simulation::new(&p, common::cycle("manhattan_bus"), &cfg)
+            .unwrap()
+            .run()
+            .trace
+    };
+    let fast = run(Assembly::default());
+    let boxed = run(Assembly {
+        dynamic_components: true,
+        ..Assembly::default()
+    });
+    let general = run(Assembly {
+        general_solver: true,
+        ..Assembly::default()
+    });
+    assert_eq!(fast.columns, boxed.columns, "boxed components differ");
+    // Totals and speeds agree to rounding; what differs is rounding, nothing that grows.
+    let mut worst: (f64, String) = (0.0, String::new());
+    for (name, (a, b)) in fast
+        .names
+        .iter()
+        .zip(fast.columns.iter().zip(&general.columns))
+    {
+        let scale = a.iter().fold(1e-6f64, |m, x| m.max(x.abs()));
+        for (x, y) in a.iter().zip(b) {
+            let d = (x - y).abs() / scale;
+            if d > worst.0 {
+                worst = (d, name.clone());
+            }
+        }
+    }
+    assert!(
+        worst.0 < 1e-9,
+        "largest difference {:e} of the signal's range, in {}",
+        worst.0,
+        worst.1
+    );
+}

@@ -74,6 +74,9 @@ enum Con {
     Planet(usize),
 }
 
+/// The sparse row of `G` and column of `H` of one constraint: (body, g, h) entries, count.
+type ConEntries = ([(usize, f64, f64); 3], usize);
+
 /// One island of a cached structure: its bodies and constraints and the dense `R`, `Λ`.
 #[derive(Debug, Clone, Default)]
 struct Block {
@@ -265,7 +268,7 @@ impl GraphSolver {
     }
 
     /// Sparse row of `G` and column of `H` of a constraint: (body, g, h) entries.
-    fn con_entries(&self, t: &Topology, inp: &Inputs, c: Con) -> ([(usize, f64, f64); 3], usize) {
+    fn con_entries(&self, t: &Topology, inp: &Inputs, c: Con) -> ConEntries {
         let mut e = [(0, 0.0, 0.0); 3];
         let n = match c {
             Con::Gear(gi) => {
@@ -355,8 +358,7 @@ impl GraphSolver {
                 p[ra.max(rb)] = ra.min(rb);
             }
         };
-        let entries: Vec<([(usize, f64, f64); 3], usize)> =
-            cons.iter().map(|&c| self.con_entries(t, inp, c)).collect();
+        let entries: Vec<ConEntries> = cons.iter().map(|&c| self.con_entries(t, inp, c)).collect();
         for (e, m) in &entries {
             for j in 1..*m {
                 join(&mut parent, e[0].0, e[j].0);
@@ -377,7 +379,7 @@ impl GraphSolver {
         }
         let mut roots: Vec<usize> = Vec::new();
         let mut block_of = vec![0usize; n];
-        for k in 0..n {
+        for (k, bk) in block_of.iter_mut().enumerate() {
             let r = find(&mut parent, k);
             let b = match roots.iter().position(|&x| x == r) {
                 Some(b) => b,
@@ -386,11 +388,11 @@ impl GraphSolver {
                     roots.len() - 1
                 }
             };
-            block_of[k] = b;
+            *bk = b;
         }
         let mut blocks: Vec<Block> = vec![Block::default(); roots.len()];
-        for k in 0..n {
-            blocks[block_of[k]].bodies.push(k);
+        for (k, &b) in block_of.iter().enumerate() {
+            blocks[b].bodies.push(k);
         }
         for (ci, (e, _)) in entries.iter().enumerate() {
             blocks[block_of[e[0].0]].cons.push(ci);
@@ -412,7 +414,7 @@ impl GraphSolver {
         &self,
         t: &Topology,
         b: &mut Block,
-        entries: &[([(usize, f64, f64); 3], usize)],
+        entries: &[ConEntries],
         spring_s: &dyn Fn(usize) -> f64,
     ) {
         let nb = b.bodies.len();

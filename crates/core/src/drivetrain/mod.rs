@@ -333,6 +333,8 @@ pub struct Outputs {
     pub iterations: u32,
 }
 
+// One drivetrain per vehicle: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 enum Solver {
     Chain3 {
