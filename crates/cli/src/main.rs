@@ -1072,8 +1072,16 @@ fn print_summary(s: &Summary) {
         (
             "  driveline losses",
             format!(
-                "{:.3} kWh (clutch {:.3}, gearbox {:.3}, axle {:.3}, retarder {:.3})",
-                e.driveline_losses, e.clutch, e.gearbox, e.final_drive, e.retarder
+                "{:.3} kWh (clutch {:.3}, gearbox {:.3}, axle {:.3}, retarder {:.3}{})",
+                e.driveline_losses,
+                e.clutch,
+                e.gearbox,
+                e.final_drive,
+                e.retarder,
+                e.other
+                    .iter()
+                    .map(|(k, v)| format!(", {} {v:.3}", k.replace('_', " ")))
+                    .collect::<String>()
             ),
         ),
         ("  brakes", format!("{:.3} kWh", e.brakes)),
@@ -1184,7 +1192,7 @@ fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions
         "{}: {} ({} gears, {:.0} kg + {:.0} kg payload) → {}",
         job.display(),
         imp.params.name,
-        imp.params.gearbox.ratios.len(),
+        imp.params.gear_ratios()?.len(),
         imp.params.chassis.mass_kg,
         imp.params.chassis.payload_kg,
         out.display()
@@ -1197,7 +1205,7 @@ fn check(vehicle: &str) -> Res {
     println!(
         "{vehicle}: ok — {} ({} gears, {:.0} kg)",
         p.name,
-        p.gearbox.ratios.len(),
+        p.gear_ratios()?.len(),
         p.chassis.mass_kg
     );
     Ok(())

@@ -119,8 +119,9 @@ struct Ids {
     target_accel: SignalId,
     speed: SignalId,
     engine_speed: SignalId,
-    gb_in_speed: SignalId,
-    clutch_state: SignalId,
+    /// Gearbox input speed and clutch state, where the vehicle has a dry clutch the driver
+    /// works (a torque converter needs no pedal).
+    dry_clutch: Option<(SignalId, SignalId)>,
     accel: SignalId,
     brake: SignalId,
     clutch: SignalId,
@@ -155,28 +156,28 @@ impl Controller for Driver {
         WRITES
     }
     fn connect(&mut self, r: &Registry) -> Result<(), CoreError> {
-        let [target, target_accel, speed, engine_speed, gb_in_speed, clutch_state, accel, brake, clutch] =
-            crate::ids(
-                r,
-                [
-                    "Cycle_TargetSpeed_mps",
-                    "Cycle_TargetAccel_mps2",
-                    "Vehicle_Speed_mps",
-                    "Engine_Speed_radps",
-                    "Gearbox_InSpeed_radps",
-                    "Clutch_State_1",
-                    "Driver_AccelPedal_pct",
-                    "Driver_BrakePedal_pct",
-                    "Driver_ClutchEngage_pct",
-                ],
-            )?;
+        let [target, target_accel, speed, engine_speed, accel, brake, clutch] = crate::ids(
+            r,
+            [
+                "Cycle_TargetSpeed_mps",
+                "Cycle_TargetAccel_mps2",
+                "Vehicle_Speed_mps",
+                "Engine_Speed_radps",
+                "Driver_AccelPedal_pct",
+                "Driver_BrakePedal_pct",
+                "Driver_ClutchEngage_pct",
+            ],
+        )?;
         self.ids = Some(Ids {
             target,
             target_accel,
             speed,
             engine_speed,
-            gb_in_speed,
-            clutch_state,
+            dry_clutch: r
+                .lookup("Clutch_State_1")
+                .ok()
+                .map(|state| r.lookup("Gearbox_InSpeed_radps").map(|w| (w, state)))
+                .transpose()?,
             accel,
             brake,
             clutch,
@@ -214,16 +215,20 @@ impl Controller for Driver {
         bus.set(id.accel, 100.0 * accel);
         bus.set(id.brake, 100.0 * brake);
         // The clutch follows the pedal as it really is (an override of the pedal counts).
+        let Some((gb_in_speed, clutch_state)) = id.dry_clutch else {
+            bus.set(id.clutch, 100.0);
+            return;
+        };
         let pedal = bus.get(id.accel) * 0.01;
         let we = bus.get(id.engine_speed);
-        let w_in = bus.get(id.gb_in_speed);
+        let w_in = bus.get(gb_in_speed);
         let ws0 = p.clutch_engage_start_rpm * RPM_TO_RADPS;
         let ws = (p.clutch_engage_start_rpm
             + pedal.clamp(0.0, 1.0)
                 * (p.clutch_engage_start_full_pedal_rpm - p.clutch_engage_start_rpm))
             * RPM_TO_RADPS;
         let wf = ws + (p.clutch_engage_full_rpm - p.clutch_engage_start_rpm) * RPM_TO_RADPS;
-        let locked = bus.get(id.clutch_state) >= 2.0;
+        let locked = bus.get(clutch_state) >= 2.0;
         let coasting_down = pedal <= 0.0 && w_in < 1.25 * ws0;
         let engage = if coasting_down {
             0.0

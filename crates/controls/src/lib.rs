@@ -3,13 +3,15 @@
 //! The controllers of a conventional vehicle, each a [`drivelab_core::controller::Controller`]:
 //! the [`driver`] (speed tracking with the pedals, launch with the clutch), the engine
 //! [`ecu`] (pedal map, idle governor, speed synchronisation, brakes) and the AMT shift
-//! controller [`tcu`]; for hybrids the [`hcu`] (start/stop, torque split, regenerative
+//! controller [`tcu`] or, with a torque converter and an automatic gearbox, the
+//! [`automatic_tcu`] (shift schedule, power shifts, lock-up); for hybrids the [`hcu`] (start/stop, torque split, regenerative
 //! braking) runs after them and has the last word on what the plant obeys.
 //!
 //! **Key design decision:** controllers touch the plant only through the bus. Any of them can
 //! be replaced by a user's strategy or an external controller without the models noticing, and
 //! any command they write can be overridden by name.
 
+pub mod automatic_tcu;
 pub mod driver;
 pub mod ecu;
 pub mod hcu;

@@ -105,5 +105,9 @@ pub const TRUCK_VACC: &[u8] = include_bytes!("../../../data/vecto-source/Truck.v
 /// VECTO's declaration segment table (`SegmentTable.csv`, VECTO 3.0.1, EUPL).
 pub const SEGMENT_TABLE: &str = include_str!("../../../data/vecto-source/SegmentTable.csv");
 
+/// VECTO's default torque-converter characteristic (`DefaultTC.vtcc`, EUPL): its coasting
+/// part (ν > 1) continues a converter file that ends at ν ≤ 1.
+pub const DEFAULT_TC: &str = include_str!("../../../data/vecto-source/DefaultTC.vtcc");
+
 /// VECTO's declaration torque build-up time constants (`PT1.csv`, EUPL).
 pub const DECLARATION_PT1: &str = include_str!("../../../data/vecto-source/PT1.csv");

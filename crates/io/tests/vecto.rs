@@ -340,7 +340,7 @@ mod mutated {
             let vmap = mutate(&text(d, "40t_Long_Haul_Truck.vmap"), line, op, pos, ch);
             match curves::read_vmap(&vmap, "m.vmap") {
                 Ok(p) => {
-                    if let Err(e) = fuel_map::grid(&p, "m.vmap", &fld, "a.vfld") {
+                    if let Err(e) = fuel_map::grid(&p, "m.vmap", &fld, "a.vfld", 0.0) {
                         prop_assert!(e.to_string().starts_with("m.vmap"), "{}", e);
                     }
                 }

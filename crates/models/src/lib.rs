@@ -11,11 +11,13 @@
 //! the assembler in `drivelab-sim` wires them to the bus and to the driveline solver. That keeps
 //! each model testable on its own and free to be placed in any driveline topology.
 
+pub mod automatic_gearbox;
 pub mod auxiliaries;
 pub mod battery;
 pub mod brakes;
 pub mod chassis;
 pub mod clutch;
+pub mod drive_shaft;
 pub mod electric_machine;
 pub mod engine;
 pub mod final_drive;
@@ -23,4 +25,5 @@ pub mod gearbox;
 pub mod loss_map;
 pub mod params;
 pub mod retarder;
+pub mod torque_converter;
 pub mod wheel;

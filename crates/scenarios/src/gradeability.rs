@@ -8,10 +8,18 @@
 //! `100·tan α` in %. Each gear's limit is the maximum over the full-load curve (scanned finely
 //! between its points).
 //!
+//! With a torque converter the input torque is the turbine's: at turbine speed `ω_t` the
+//! pump settles where the engine's full-load torque equals the pump torque,
+//! `T_max(ω_p) − T_aux(ω_p) = MP(ν)·(ω_p/ω_ref)²`, and the turbine gives `TR(ν)` times it —
+//! down to a standing start (`ν = 0`, stall). Where it is higher, the locked converter's
+//! `T_max(ω_t) − T_aux(ω_t)` counts instead.
+//!
 //! # Startability (simulated)
 //! The vehicle stands on the grade in the start gear with the engine idling; the driver floors
 //! the accelerator and launches with the clutch. A start succeeds if the clutch locks within
-//! `max_slip_s` and the vehicle then accelerates forwards at `min_accel_mps2` or more. The
+//! `max_slip_s` and the vehicle then accelerates forwards at `min_accel_mps2` or more. With a
+//! torque converter there is no clutch to lock: the start succeeds if the vehicle passes
+//! 1 m/s within `max_slip_s` and accelerates at `min_accel_mps2` over the next second. The
 //! highest such grade is found by bisection (to 0.1 %), between 0 and the start gear's
 //! gradeability.
 
@@ -19,6 +27,7 @@ use drivelab_core::signal::Override;
 use drivelab_core::units::RadPerSec;
 use drivelab_core::CoreError;
 use drivelab_sim::simulation::Record;
+use drivelab_sim::vehicle::Transmission;
 use drivelab_sim::{RunConfig, RunResult, Vehicle, VehicleParams};
 use serde_json::json;
 
@@ -51,37 +60,98 @@ pub struct GearLimit {
     pub engine_rpm: f64,
 }
 
+/// Speed the vehicle must pass for a converter start to count as launched, m/s.
+const LAUNCH_SPEED_MPS: f64 = 1.0;
+
 /// The steepest steady grade per gear, from the tractive force.
 pub fn max_grades(v: &Vehicle) -> Vec<GearLimit> {
     let c = v.chassis();
     let r = v.wheel_radius();
     let (m, g, f) = (c.mass_kg, c.gravity, c.rolling_coeff);
-    let (Ok(engine), Ok(gearbox)) = (v.params.engine.build(), v.params.gearbox.build()) else {
+    let Ok(engine) = v.params.engine.build() else {
         return Vec::new();
+    };
+    // Each gear's ratio and efficiency, and the converter if there is one.
+    let (gears, converter): (Vec<(f64, f64)>, _) = match v.params.transmission() {
+        Ok(Transmission::Stepped { gearbox, .. }) => match gearbox.build() {
+            Ok(gb) => (
+                (1..=gb.gears())
+                    .map(|k| (gb.ratio(k), gb.efficiency(k)))
+                    .collect(),
+                None,
+            ),
+            Err(_) => return Vec::new(),
+        },
+        Ok(Transmission::Automatic {
+            converter, gearbox, ..
+        }) => match (gearbox.build(), converter.build()) {
+            (Ok(gb), Ok(tc)) => (
+                (1..=gb.gears())
+                    .map(|k| (gb.ratio(k), gb.efficiency(k)))
+                    .collect(),
+                Some(tc),
+            ),
+            _ => return Vec::new(),
+        },
+        Err(_) => return Vec::new(),
     };
     let curve = engine.full_load_curve();
     let (w_lo, w_hi) = (
         curve.xs()[0].max(engine.idle_speed.0),
         *curve.xs().last().unwrap_or(&0.0),
     );
+    let net = |w: f64| (engine.max_torque(RadPerSec(w)) - v.aux_torque(RadPerSec(w))).0;
+    // Torque on the gearbox input at input speed `w` on full load.
+    let input_torque = |w: f64| -> f64 {
+        let locked = if (w_lo..=w_hi).contains(&w) {
+            net(w)
+        } else {
+            f64::NEG_INFINITY
+        };
+        let Some(tc) = &converter else {
+            return locked;
+        };
+        // Pump speed where the engine's torque meets the pump's: f falls from > 0 at
+        // ν = 1 (the pump takes little) as the pump speeds up.
+        let excess = |wp: f64| net(wp) - tc.torques(wp, w).pump;
+        let (mut a, mut b) = (w.max(w_lo), w_hi);
+        if excess(a) <= 0.0 {
+            return locked;
+        }
+        if excess(b) > 0.0 {
+            a = b;
+        } else {
+            for _ in 0..60 {
+                let mid = 0.5 * (a + b);
+                if excess(mid) > 0.0 {
+                    a = mid;
+                } else {
+                    b = mid;
+                }
+            }
+        }
+        locked.max(tc.torques(a, w).turbine)
+    };
     let mut out = Vec::new();
-    for gear in 1..=gearbox.gears() {
-        let ratio = gearbox.ratio(gear) * v.final_drive_ratio();
-        let eta = gearbox.efficiency(gear) * v.final_drive_efficiency();
+    for (k, &(ratio_g, eta_g)) in gears.iter().enumerate() {
+        let gear = k + 1;
+        let ratio = ratio_g * v.final_drive_ratio();
+        let eta = eta_g * v.final_drive_efficiency();
         let mut best = GearLimit {
             gear,
             max_grade_pct: f64::NEG_INFINITY,
             speed_kmh: 0.0,
             engine_rpm: 0.0,
         };
+        let w_start = if converter.is_some() { 0.0 } else { w_lo };
         let n = 2000;
-        for k in 0..=n {
-            let w = w_lo + (w_hi - w_lo) * k as f64 / n as f64;
+        for i in 0..=n {
+            let w = w_start + (w_hi - w_start) * i as f64 / n as f64;
             let speed = w * r / ratio;
-            let t = (engine.max_torque(RadPerSec(w)) - v.aux_torque(RadPerSec(w))).0;
+            let t = input_torque(w);
             let force = t * ratio * eta / r - 0.5 * c.air_density * c.cda_m2 * speed * speed;
             let s = force / (m * g * (1.0 + f * f).sqrt());
-            if s <= -1.0 || s >= 1.0 {
+            if !(s > -1.0 && s < 1.0) {
                 continue;
             }
             let alpha = s.asin() - f.atan();
@@ -110,11 +180,15 @@ fn try_start(
     let secs = s.max_slip_s + 5.0;
     let cycle = constant_cycle("start-on-grade", 30.0 / 3.6, grade_pct, secs)?;
     let mut cfg = base.clone();
-    cfg.record = Record::Signals(vec![
-        "Clutch_State_1".into(),
-        "Vehicle_Speed_mps".into(),
-        "Vehicle_Accel_mps2".into(),
-    ]);
+    let clutch = params.clutch.is_some();
+    let mut record = vec![
+        "Vehicle_Speed_mps".to_string(),
+        "Vehicle_Accel_mps2".to_string(),
+    ];
+    if clutch {
+        record.push("Clutch_State_1".into());
+    }
+    cfg.record = Record::Signals(record);
     let overrides = [
         ("Driver_AccelPedal_pct", Override::Constant(100.0)),
         ("Driver_BrakePedal_pct", Override::Constant(0.0)),
@@ -122,12 +196,17 @@ fn try_start(
     let sim = simulation(params, cycle, &cfg, &overrides)?;
     let run = sim.run();
     let tr = &run.trace;
-    let state = tr.column("Clutch_State_1").unwrap_or(&[]);
-    let locked_at = first_crossing(&tr.time, state, 2.0);
+    let v = tr.column("Vehicle_Speed_mps").unwrap_or(&[]);
+    // A clutch start has launched when the clutch locks, a converter start when the
+    // vehicle passes the launch speed.
+    let locked_at = if clutch {
+        first_crossing(&tr.time, tr.column("Clutch_State_1").unwrap_or(&[]), 2.0)
+    } else {
+        first_crossing(&tr.time, v, LAUNCH_SPEED_MPS)
+    };
     let ok = match locked_at {
         Some(tl) if tl <= s.max_slip_s => {
-            let v = tr.column("Vehicle_Speed_mps").unwrap_or(&[]);
-            // Forward and accelerating over the second after lock-up.
+            // Forward and accelerating over the second after launch.
             let i0 = tr.time.partition_point(|&x| x < tl);
             let i1 = tr
                 .time
@@ -161,7 +240,7 @@ pub fn run(
     }
     let v = Vehicle::build(params)?;
     let limits = max_grades(&v);
-    let start_gear = params.tcu.start_gear;
+    let start_gear = params.start_gear();
     let upper = limits
         .get(start_gear - 1)
         .map(|l| l.max_grade_pct)

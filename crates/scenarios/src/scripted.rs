@@ -56,11 +56,12 @@ pub fn run(params: &VehicleParams, s: &Scripted, base: &RunConfig) -> Result<Out
             "a start speed in [0, 200) km/h",
         ));
     }
-    if s.gear > params.gearbox.ratios.len() {
+    let gears = params.gear_ratios()?.len();
+    if s.gear > gears {
         return Err(CoreError::param(
             "gear",
             s.gear,
-            format!("a gear from 0 to {}", params.gearbox.ratios.len()),
+            format!("a gear from 0 to {gears}"),
         ));
     }
     let end = s

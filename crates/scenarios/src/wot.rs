@@ -12,6 +12,7 @@ use drivelab_core::signal::Override;
 use drivelab_core::units::{KMH_TO_MPS, RPM_TO_RADPS};
 use drivelab_core::CoreError;
 use drivelab_sim::simulation::Record;
+use drivelab_sim::vehicle::Transmission;
 use drivelab_sim::{RunConfig, VehicleParams};
 use serde_json::json;
 
@@ -35,18 +36,35 @@ impl Default for Wot {
     }
 }
 
-/// The gear the shift controller would hold at `v` m/s (highest gear inside its shift band).
+/// The gear the shift controller would hold at `v` m/s on full pedal: a stepped gearbox's
+/// highest gear inside its shift band, an automatic's gear where its shift rule settles.
 pub fn gear_for_speed(params: &VehicleParams, v: f64) -> usize {
     let w_wheel = v / params.wheels.radius_m;
-    let lo = (params.tcu.downshift_rpm + params.tcu.hysteresis_rpm) * RPM_TO_RADPS;
-    let hi = (params.tcu.upshift_rpm - params.tcu.hysteresis_rpm) * RPM_TO_RADPS;
-    (1..=params.gearbox.ratios.len())
-        .rev()
-        .find(|&g| {
-            let w = w_wheel * params.gearbox.ratios[g - 1] * params.final_drive.ratio;
-            w >= lo && w <= hi
-        })
-        .unwrap_or(1)
+    let w_out = w_wheel * params.final_drive.ratio;
+    match params.transmission() {
+        Ok(Transmission::Stepped { gearbox, tcu, .. }) => {
+            let lo = (tcu.downshift_rpm + tcu.hysteresis_rpm) * RPM_TO_RADPS;
+            let hi = (tcu.upshift_rpm - tcu.hysteresis_rpm) * RPM_TO_RADPS;
+            (1..=gearbox.ratios.len())
+                .rev()
+                .find(|&g| {
+                    let w = w_out * gearbox.ratios[g - 1];
+                    w >= lo && w <= hi
+                })
+                .unwrap_or(1)
+        }
+        Ok(Transmission::Automatic { gearbox, tcu, .. }) => {
+            let (Ok(gb), Ok(engine)) = (gearbox.build(), params.engine.build()) else {
+                return 1;
+            };
+            let Ok(t) = tcu.build(gb.ratios(), gb.shift_table(), gb.element_count()) else {
+                return 1;
+            };
+            let torque = engine.max_torque(engine.idle_speed).0;
+            t.steady_gear(v * 3.6, 100.0, w_out, torque)
+        }
+        Err(_) => 1,
+    }
 }
 
 /// Runs the WOT acceleration.

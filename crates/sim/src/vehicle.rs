@@ -20,6 +20,7 @@
 //! 4. the drivetrain solve (integrate, speeds back);
 //! 5. every component's states and meters, then its measurements, and the recorder samples.
 
+use drivelab_controls::automatic_tcu::AutomaticTcuParams;
 use drivelab_controls::driver::DriverParams;
 use drivelab_controls::ecu::EcuParams;
 use drivelab_controls::hcu::{HybridParams, HybridPlantData};
@@ -31,17 +32,20 @@ use drivelab_core::plant::{DynSet, Plant, Ports};
 use drivelab_core::signal::{Bus, Registry, SignalId};
 use drivelab_core::units::{NewtonMeters, RadPerSec};
 use drivelab_core::CoreError;
+use drivelab_models::automatic_gearbox::{AutomaticGearboxComponent, AutomaticGearboxParams};
 use drivelab_models::auxiliaries::{AuxiliariesComponent, AuxiliariesParams};
 use drivelab_models::battery::{BatteryComponent, BatteryParams};
 use drivelab_models::brakes::{BrakesComponent, BrakesParams};
 use drivelab_models::chassis::{Chassis, ChassisComponent, ChassisParams};
 use drivelab_models::clutch::{ClutchComponent, ClutchParams};
+use drivelab_models::drive_shaft::{DriveShaftComponent, DriveShaftParams};
 use drivelab_models::electric_machine::{ElectricMachineComponent, ElectricMachineParams};
 use drivelab_models::engine::{EngineComponent, EngineParams, ENGINE_COMMANDS};
 use drivelab_models::final_drive::{FinalDriveComponent, FinalDriveParams};
 use drivelab_models::gearbox::{GearboxComponent, GearboxParams};
 use drivelab_models::params::check_min;
 use drivelab_models::retarder::{RetarderComponent, RetarderParams};
+use drivelab_models::torque_converter::{TorqueConverterComponent, TorqueConverterParams};
 use drivelab_models::wheel::{WheelParams, WheelsComponent};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -79,8 +83,19 @@ pub struct VehicleParams {
     pub chassis: ChassisParams,
     pub wheels: WheelParams,
     pub final_drive: FinalDriveParams,
-    pub gearbox: GearboxParams,
-    pub clutch: ClutchParams,
+    /// A stepped gearbox (manual or AMT) and its dry clutch …
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gearbox: Option<GearboxParams>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clutch: Option<ClutchParams>,
+    /// … or a torque converter and an automatic gearbox.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque_converter: Option<TorqueConverterParams>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub automatic_gearbox: Option<AutomaticGearboxParams>,
+    /// A compliant drive shaft between gearbox and axle, if the vehicle models one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drive_shaft: Option<DriveShaftParams>,
     pub engine: EngineParams,
     pub auxiliaries: AuxiliariesParams,
     pub brakes: BrakesParams,
@@ -98,17 +113,99 @@ pub struct VehicleParams {
     pub fuel: FuelParams,
     pub driver: DriverParams,
     pub ecu: EcuParams,
-    pub tcu: TcuParams,
+    /// The shift controller of a stepped gearbox …
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tcu: Option<TcuParams>,
+    /// … or of an automatic one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub automatic_tcu: Option<AutomaticTcuParams>,
     /// Which shaft a component's port is on, where it differs from the component's default:
     /// `[topology.electric_machine] shaft = "wheels"`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub topology: BTreeMap<String, BTreeMap<String, String>>,
 }
 
+/// The drivetrain a vehicle file describes.
+#[derive(Debug, Clone, Copy)]
+pub enum Transmission<'a> {
+    /// Dry clutch, stepped gearbox, AMT shift controller.
+    Stepped {
+        clutch: &'a ClutchParams,
+        gearbox: &'a GearboxParams,
+        tcu: &'a TcuParams,
+    },
+    /// Torque converter, automatic gearbox, automatic TCU.
+    Automatic {
+        converter: &'a TorqueConverterParams,
+        gearbox: &'a AutomaticGearboxParams,
+        tcu: &'a AutomaticTcuParams,
+    },
+}
+
 impl VehicleParams {
     /// Validates every component (the same checks `drivelab check` reports).
     pub fn validate(&self) -> Result<(), CoreError> {
         Vehicle::build(self).map(|_| ())
+    }
+
+    /// Which transmission the file describes; refuses a mix or a missing section.
+    pub fn transmission(&self) -> Result<Transmission<'_>, CoreError> {
+        match (
+            (&self.clutch, &self.gearbox, &self.tcu),
+            (
+                &self.torque_converter,
+                &self.automatic_gearbox,
+                &self.automatic_tcu,
+            ),
+        ) {
+            ((Some(clutch), Some(gearbox), Some(tcu)), (None, None, None)) => {
+                Ok(Transmission::Stepped {
+                    clutch,
+                    gearbox,
+                    tcu,
+                })
+            }
+            ((None, None, None), (Some(converter), Some(gearbox), Some(tcu))) => {
+                Ok(Transmission::Automatic {
+                    converter,
+                    gearbox,
+                    tcu,
+                })
+            }
+            _ => {
+                let have = |b: bool| if b { "given" } else { "missing" };
+                Err(CoreError::param(
+                    "transmission",
+                    format!(
+                        "clutch {}, gearbox {}, tcu {}; torque_converter {}, automatic_gearbox {}, automatic_tcu {}",
+                        have(self.clutch.is_some()),
+                        have(self.gearbox.is_some()),
+                        have(self.tcu.is_some()),
+                        have(self.torque_converter.is_some()),
+                        have(self.automatic_gearbox.is_some()),
+                        have(self.automatic_tcu.is_some()),
+                    ),
+                    "[clutch], [gearbox] and [tcu] (a stepped gearbox), or [torque_converter], [automatic_gearbox] and [automatic_tcu] (an automatic)",
+                ))
+            }
+        }
+    }
+
+    /// Every forward gear's ratio (input / output speed), 1st first.
+    pub fn gear_ratios(&self) -> Result<Vec<f64>, CoreError> {
+        Ok(match self.transmission()? {
+            Transmission::Stepped { gearbox, .. } => gearbox.ratios.clone(),
+            Transmission::Automatic { gearbox, .. } => gearbox.build()?.ratios().to_vec(),
+        })
+    }
+
+    /// The gear a start from rest uses.
+    pub fn start_gear(&self) -> usize {
+        match self.transmission() {
+            Ok(Transmission::Stepped { tcu, .. }) => tcu.start_gear,
+            Ok(Transmission::Automatic { tcu, .. }) => tcu.start_gear,
+            Err(_) => 1,
+        }
     }
 
     /// The same vehicle without its hybrid system: no machine, battery or hybrid controller,
@@ -175,7 +272,8 @@ impl std::fmt::Debug for Vehicle {
     }
 }
 
-/// The components of an AMT vehicle (conventional or parallel hybrid), in step order.
+/// The components of a vehicle with a stepped gearbox (conventional or parallel hybrid), in
+/// step order.
 type AmtSet = (
     Option<EngineComponent>,
     Option<AuxiliariesComponent>,
@@ -190,12 +288,27 @@ type AmtSet = (
     Option<ElectricMachineComponent>,
 );
 
+/// The components of a vehicle with a torque converter and an automatic gearbox.
+type AtSet = (
+    Option<EngineComponent>,
+    Option<AuxiliariesComponent>,
+    Option<TorqueConverterComponent>,
+    Option<AutomaticGearboxComponent>,
+    Option<DriveShaftComponent>,
+    Option<FinalDriveComponent>,
+    Option<RetarderComponent>,
+    Option<WheelsComponent>,
+    Option<BrakesComponent>,
+    Option<ChassisComponent>,
+);
+
 /// The assembled plant: a vehicle of a kind known at compile time gets its components as a
 /// typed tuple (static calls, the fast path); any other, and a check of the fast path, as a
 /// list.
 #[derive(Clone)]
 enum Plants {
     Amt(Box<Plant<AmtSet>>),
+    At(Box<Plant<AtSet>>),
     Any(Box<Plant<DynSet>>),
 }
 
@@ -204,13 +317,20 @@ macro_rules! plant {
     ($self:expr, $p:ident => $body:expr) => {
         match $self {
             Plants::Amt($p) => $body,
+            Plants::At($p) => $body,
             Plants::Any($p) => $body,
         }
     };
 }
 
+/// A vehicle's components in step order, typed by the kind of transmission.
+enum Components {
+    Amt(AmtSet),
+    At(AtSet),
+}
+
 /// The components of a vehicle file, in step order, and whether it is a hybrid.
-fn components(p: &VehicleParams) -> Result<(AmtSet, bool), CoreError> {
+fn components(p: &VehicleParams) -> Result<(Components, bool), CoreError> {
     let hybrid = match (&p.electric_machine, &p.battery, &p.hybrid) {
         (None, None, None) => false,
         (Some(_), Some(_), Some(_)) => true,
@@ -235,6 +355,7 @@ fn components(p: &VehicleParams) -> Result<(AmtSet, bool), CoreError> {
             "0 on a vehicle without a [battery] (no electric bus to draw from)",
         ));
     }
+    let transmission = p.transmission()?;
     let engine = p.engine.build()?;
     let aux = p.auxiliaries.build()?;
     let idle_load = aux.torque(engine.idle_speed).0;
@@ -256,54 +377,108 @@ fn components(p: &VehicleParams) -> Result<(AmtSet, bool), CoreError> {
         Some(r) => Some(RetarderComponent::new(r.build()?, brake_cmd)),
         None => None,
     };
-    let (battery, machine) = match (&p.electric_machine, &p.battery) {
-        (Some(m), Some(b)) => (
-            Some(BatteryComponent::new(b.build()?)),
-            Some(ElectricMachineComponent::new(m.build()?)),
-        ),
-        _ => (None, None),
+    let engine = Some(EngineComponent::new(engine, engine_cmd, idle_load, hybrid));
+    let aux = Some(AuxiliariesComponent::new(
+        aux,
+        p.auxiliaries.electric_power_w,
+    ));
+    let final_drive = Some(FinalDriveComponent::new(p.final_drive.build()?));
+    let wheels = Some(WheelsComponent::new(wheel));
+    let brakes = Some(BrakesComponent::new(p.brakes.build()?, brake_cmd));
+    let chassis = Some(ChassisComponent::new(p.chassis.build()?, wheel.radius_m));
+    let drive_shaft = match &p.drive_shaft {
+        Some(d) => Some(d.build()?),
+        None => None,
     };
-    Ok((
-        (
-            Some(EngineComponent::new(engine, engine_cmd, idle_load, hybrid)),
-            Some(AuxiliariesComponent::new(
+    let set = match transmission {
+        Transmission::Stepped {
+            clutch,
+            gearbox,
+            tcu,
+        } => {
+            if drive_shaft.is_some() {
+                return Err(CoreError::param(
+                    "drive_shaft",
+                    "given with a stepped gearbox",
+                    "a [drive_shaft] only with an automatic gearbox (the AMT chain is rigid)",
+                ));
+            }
+            let (battery, machine) = match (&p.electric_machine, &p.battery) {
+                (Some(m), Some(b)) => (
+                    Some(BatteryComponent::new(b.build()?)),
+                    Some(ElectricMachineComponent::new(m.build()?)),
+                ),
+                _ => (None, None),
+            };
+            Components::Amt((
+                engine,
                 aux,
-                p.auxiliaries.electric_power_w,
-            )),
-            Some(ClutchComponent::new(p.clutch.build()?, clutch_cmd)),
-            Some(GearboxComponent::new(p.gearbox.build()?, p.tcu.start_gear)),
-            Some(FinalDriveComponent::new(p.final_drive.build()?)),
-            retarder,
-            Some(WheelsComponent::new(wheel)),
-            Some(BrakesComponent::new(p.brakes.build()?, brake_cmd)),
-            Some(ChassisComponent::new(p.chassis.build()?, wheel.radius_m)),
-            battery,
-            machine,
-        ),
-        hybrid,
-    ))
+                Some(ClutchComponent::new(clutch.build()?, clutch_cmd)),
+                Some(GearboxComponent::new(gearbox.build()?, tcu.start_gear)),
+                final_drive,
+                retarder,
+                wheels,
+                brakes,
+                chassis,
+                battery,
+                machine,
+            ))
+        }
+        Transmission::Automatic {
+            converter,
+            gearbox,
+            tcu,
+        } => {
+            if hybrid {
+                return Err(CoreError::param(
+                    "electric_machine",
+                    "given with an automatic gearbox",
+                    "a hybrid with a dry clutch and a stepped gearbox (the hybrid controller works the clutch)",
+                ));
+            }
+            Components::At((
+                engine,
+                aux,
+                Some(TorqueConverterComponent::new(converter.build()?)),
+                Some(AutomaticGearboxComponent::new(
+                    gearbox.build()?,
+                    tcu.start_gear,
+                )),
+                drive_shaft,
+                final_drive,
+                retarder,
+                wheels,
+                brakes,
+                chassis,
+            ))
+        }
+    };
+    Ok((set, hybrid))
 }
 
-/// The same components as a list (the general assembler's path).
-fn boxed(mut set: AmtSet) -> Vec<Box<dyn Component>> {
-    fn push<T: Component + Clone + 'static>(v: &mut Vec<Box<dyn Component>>, c: Option<T>) {
-        if let Some(c) = c {
-            v.push(Box::new(c));
+/// Moves the `Some` components of a typed set into a list (the general assembler's path).
+macro_rules! boxed {
+    ($set:expr; $($i:tt),+) => {{
+        fn push<T: Component + Clone + 'static>(v: &mut Vec<Box<dyn Component>>, c: Option<T>) {
+            if let Some(c) = c {
+                v.push(Box::new(c));
+            }
+        }
+        let set = $set;
+        let mut v: Vec<Box<dyn Component>> = Vec::new();
+        $(push(&mut v, set.$i);)+
+        v
+    }};
+}
+
+impl Components {
+    /// The same components as a list.
+    fn boxed(self) -> Vec<Box<dyn Component>> {
+        match self {
+            Components::Amt(s) => boxed!(s; 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
+            Components::At(s) => boxed!(s; 0, 1, 2, 3, 4, 5, 6, 7, 8, 9),
         }
     }
-    let mut v: Vec<Box<dyn Component>> = Vec::new();
-    push(&mut v, set.0.take());
-    push(&mut v, set.1.take());
-    push(&mut v, set.2.take());
-    push(&mut v, set.3.take());
-    push(&mut v, set.4.take());
-    push(&mut v, set.5.take());
-    push(&mut v, set.6.take());
-    push(&mut v, set.7.take());
-    push(&mut v, set.8.take());
-    push(&mut v, set.9.take());
-    push(&mut v, set.10.take());
-    v
 }
 
 /// How a vehicle is assembled (the defaults are what a run uses; the others cross-check).
@@ -332,11 +507,18 @@ impl Vehicle {
             false,
         )?;
         let (comps, hybrid) = components(p)?;
-        let mut controllers: Vec<Box<dyn Controller>> = vec![
-            Box::new(p.driver.build()?),
-            Box::new(p.tcu.build(&p.gearbox.ratios, p.ecu.idle_speed_rpm)?),
-            Box::new(p.ecu.build()?),
-        ];
+        let ratios = p.gear_ratios()?;
+        let shift: Box<dyn Controller> = match p.transmission()? {
+            Transmission::Stepped { tcu, .. } => {
+                Box::new(tcu.build(&ratios, p.ecu.idle_speed_rpm)?)
+            }
+            Transmission::Automatic { gearbox, tcu, .. } => {
+                let gb = gearbox.build()?;
+                Box::new(tcu.build(gb.ratios(), gb.shift_table(), gb.element_count())?)
+            }
+        };
+        let mut controllers: Vec<Box<dyn Controller>> =
+            vec![Box::new(p.driver.build()?), shift, Box::new(p.ecu.build()?)];
         if let (true, Some(m), Some(b), Some(h)) =
             (hybrid, &p.electric_machine, &p.battery, &p.hybrid)
         {
@@ -347,7 +529,7 @@ impl Vehicle {
             let data = HybridPlantData {
                 engine,
                 machine,
-                gear_ratios: p.gearbox.ratios.clone(),
+                gear_ratios: ratios.clone(),
                 final_drive_ratio: fd.ratio,
                 fuel_lhv_j_per_kg: p.fuel.lower_heating_value_mj_per_kg * 1e6,
                 idle_rpm: p.ecu.idle_speed_rpm,
@@ -364,23 +546,42 @@ impl Vehicle {
                     .map(move |(port, shaft)| (c.clone(), port.clone(), shaft.clone()))
             })
             .collect();
+        let mut ports = ports;
+        // A drive shaft ends on its own shaft, `axle_in`, which the final drive then takes
+        // as its input (unless the topology says otherwise).
+        if p.drive_shaft.is_some()
+            && !p
+                .topology
+                .get("final_drive")
+                .is_some_and(|m| m.contains_key("input"))
+        {
+            ports.push((
+                "final_drive".to_string(),
+                "input".to_string(),
+                "axle_in".to_string(),
+            ));
+        }
         let mut registry = Registry::new();
         let general = how.general_solver;
-        let mut plant = if how.dynamic_components {
-            let set = DynSet::new(boxed(comps));
-            Plants::Any(Box::new(Plant::assemble(
-                set,
+        let mut plant = match (comps, how.dynamic_components) {
+            (c, true) => Plants::Any(Box::new(Plant::assemble(
+                DynSet::new(c.boxed()),
                 &ports,
                 &mut registry,
                 general,
-            )?))
-        } else {
-            Plants::Amt(Box::new(Plant::assemble(
-                comps,
+            )?)),
+            (Components::Amt(c), false) => Plants::Amt(Box::new(Plant::assemble(
+                c,
                 &ports,
                 &mut registry,
                 general,
-            )?))
+            )?)),
+            (Components::At(c), false) => Plants::At(Box::new(Plant::assemble(
+                c,
+                &ports,
+                &mut registry,
+                general,
+            )?)),
         };
         let mut sc = [SignalId(0); SCENARIO_SIGNALS.len()];
         for (i, (w, n, d)) in SCENARIO_SIGNALS.iter().enumerate() {

@@ -46,13 +46,27 @@ pub fn read_vfld(text: &str, source: &str) -> Result<FullLoad, IoError> {
         SPEED,
         Col {
             name: "full-load torque",
-            aliases: &["mfull", "m_max", "full load torque", "mmax", "max torque"],
+            aliases: &[
+                "mfull",
+                "m_max",
+                "m_fl",
+                "full load torque",
+                "mmax",
+                "max torque",
+            ],
             units: NM,
             required: true,
         },
         Col {
             name: "drag torque",
-            aliases: &["mdrag", "m_min", "drag torque", "mmin", "motoring torque"],
+            aliases: &[
+                "mdrag",
+                "m_min",
+                "m_frict",
+                "drag torque",
+                "mmin",
+                "motoring torque",
+            ],
             units: NM,
             required: true,
         },
@@ -302,7 +316,7 @@ pub fn read_vgbs(text: &str, source: &str) -> Result<ShiftPolygon, IoError> {
     let cols = [
         Col {
             name: "engine torque",
-            aliases: &["m", "torque", "engine torque"],
+            aliases: &["m", "m_shift", "torque", "engine torque"],
             units: NM,
             required: true,
         },

@@ -9,7 +9,9 @@
 //!    along torque; their number is reported as a coverage note.
 //! 2. **Coverage check**: every full-load and drag point of the engine must lie inside the map
 //!    (within 0.5 N·m and 1 rpm, for rounding in the files) — VECTO refuses a map that does
-//!    not reach the full-load curve, and so does drivelab, naming the point.
+//!    not reach the full-load curve, and so does drivelab, naming the point. Points below the
+//!    engine's idle speed are left out of the check (the governor never lets the engine run
+//!    there under fuel; the map's edge is held there), with a note.
 
 use drivelab_models::engine::FuelMapParams;
 
@@ -47,12 +49,13 @@ fn covers(s: &Scatter, n: f64, t: f64, inward: f64) -> bool {
 }
 
 /// Resamples `points` (from `source`) onto a grid, checking it covers the engine's
-/// full-load and drag curves (from `fld_source`).
+/// full-load and drag curves (from `fld_source`) from `idle_rpm` up.
 pub fn grid(
     points: &FuelMapPoints,
     source: &str,
     full_load: &FullLoad,
     fld_source: &str,
+    idle_rpm: f64,
 ) -> Result<Gridded, IoError> {
     let (ns, ts) = (&points.speed_rpm, &points.torque_nm);
     let s = Scatter::new(
@@ -64,8 +67,13 @@ pub fn grid(
         ["rpm", "N·m"],
     )?;
     let ((n0, n1), (t0, t1)) = (s.x_range(), s.y_range());
+    let mut below_idle = 0;
     for i in 0..full_load.speed_rpm.len() {
         let n = full_load.speed_rpm[i];
+        if n < idle_rpm && n < n0 {
+            below_idle += 1;
+            continue;
+        }
         for (t, inward, what) in [
             (full_load.full_load_nm[i], -1.0, "full-load"),
             (full_load.drag_nm[i], 1.0, "drag"),
@@ -100,6 +108,11 @@ pub fn grid(
             "the map's own speeds, torques evenly spaced"
         }
     )];
+    if below_idle > 0 {
+        notes.push(format!(
+            "fuel map coverage: {below_idle} full-load point(s) below idle ({idle_rpm} rpm) lie below the map's lowest speed ({n0} rpm), where the map's edge is held"
+        ));
+    }
     if outside > 0 {
         notes.push(format!(
             "fuel map coverage: {outside} of {} grid nodes lie outside the declared points (above full load or below drag) and were continued linearly along torque",
@@ -156,7 +169,7 @@ mod tests {
             p.fuel_g_per_h.push(f(n, t));
             p.lines.push(k + 2);
         }
-        let g = grid(&p, "p.vmap", &fl(), "p.vfld").unwrap();
+        let g = grid(&p, "p.vmap", &fl(), "p.vfld", 0.0).unwrap();
         for (i, n) in g.map.speed_rpm.iter().enumerate() {
             for (j, t) in g.map.torque_nm.iter().enumerate() {
                 assert!((g.map.fuel_g_per_h[i][j] - f(*n, *t)).abs() < 1e-6);
@@ -172,7 +185,9 @@ mod tests {
             fuel_g_per_h: vec![0.0, 5000.0, 0.0, 15000.0],
             lines: vec![2, 3, 4, 5],
         };
-        let e = grid(&p, "p.vmap", &fl(), "p.vfld").unwrap_err().to_string();
+        let e = grid(&p, "p.vmap", &fl(), "p.vfld", 0.0)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("p.vmap") && e.contains("full-load") && e.contains("800"),
             "{e}"
@@ -180,7 +195,7 @@ mod tests {
         let mut dup = p.clone();
         dup.speed_rpm[3] = 600.0;
         dup.torque_nm[3] = 700.0;
-        let e = grid(&dup, "p.vmap", &fl(), "p.vfld")
+        let e = grid(&dup, "p.vmap", &fl(), "p.vfld", 0.0)
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("p.vmap:5:") && e.contains("twice"), "{e}");

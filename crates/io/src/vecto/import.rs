@@ -26,9 +26,14 @@
 //!
 //! # Driveline
 //! Gears and axle with their loss maps (or efficiencies), traction interruption `TracInt` as
-//! the shift time, the retarder with its loss map. Torque-converter gearboxes (AT) are read but
-//! not simulated yet: the import stops with that message rather than drive a different
-//! gearbox. A manual gearbox (MT) is shifted by drivelab's shift controller like an AMT.
+//! the shift time, the retarder with its loss map. A manual gearbox (MT) is shifted by
+//! drivelab's shift controller like an AMT.
+//!
+//! An **automatic** (`GearboxType` AT…, or an enabled `TorqueConverter`) becomes a torque
+//! converter (`.vtcc`, `RefRPM`, `Inertia` on the pump; a characteristic short of `ν = 1` is
+//! closed to it and continued for coasting with VECTO's `DefaultTC.vtcc`), a clutch-per-gear
+//! automatic gearbox (a converter gear and its locked twin of the same ratio are one gear) and
+//! the automatic TCU on the `.vgbs` polygons, the lock-up at the polygon's lines.
 //!
 //! # Chosen by drivelab (`[dl]` in the notes)
 //! Clutch capacity 1.5 × peak engine torque; service brakes for 0.8 g at gross mass; shift
@@ -44,9 +49,11 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use drivelab_controls::automatic_tcu::{AutomaticTcuParams, ShiftPolygonParams};
 use drivelab_controls::driver::DriverParams;
 use drivelab_controls::ecu::{EcuParams, PedalMapParams};
 use drivelab_controls::tcu::TcuParams;
+use drivelab_models::automatic_gearbox::AutomaticGearboxParams;
 use drivelab_models::auxiliaries::AuxiliariesParams;
 use drivelab_models::brakes::BrakesParams;
 use drivelab_models::chassis::ChassisParams;
@@ -57,6 +64,7 @@ use drivelab_models::gearbox::GearboxParams;
 use drivelab_models::loss_map::LossMapParams;
 use drivelab_models::params::SpeedTorqueCurve;
 use drivelab_models::retarder::{RetarderParams, RetarderPosition};
+use drivelab_models::torque_converter::{LockupParams, TorqueConverterParams};
 use drivelab_models::wheel::WheelParams;
 use drivelab_sim::vehicle::FuelParams;
 use drivelab_sim::VehicleParams;
@@ -143,7 +151,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
     let fld = curves::read_vfld(&json::read_text(&fld_path)?, &fld_src)?;
     let map_src = map_path.display().to_string();
     let points = curves::read_vmap(&json::read_text(&map_path)?, &map_src)?;
-    let gridded = fuel_map::grid(&points, &map_src, &fld, &fld_src)?;
+    let gridded = fuel_map::grid(&points, &map_src, &fld, &fld_src, eng.idling_speed)?;
     notes.extend(gridded.notes.iter().cloned());
     let t_max = fld.full_load_nm.iter().copied().fold(0.0, f64::max);
     let pt1 = match &fld.pt1_s {
@@ -190,20 +198,32 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
     // Gearbox and axle.
     let gbx_dir = gbx_path.parent().unwrap_or(dir);
     let gsrc = gbx_path.display().to_string();
-    let tc = gbx.torque_converter.as_ref().is_some_and(|t| t.enabled);
-    if gbx.gearbox_type.eq_ignore_ascii_case("AT") || tc {
-        if let Some(f) = gbx
-            .torque_converter
-            .as_ref()
-            .and_then(|t| file_ref(gbx_dir, &t.file))
-        {
-            curves::read_vtcc(&json::read_text(&f)?, &f.display().to_string())?;
-        }
-        return Err(IoError::content(
-            gsrc,
-            "GearboxType AT with a torque converter: drivelab reads the converter (.vtcc) but does not simulate torque-converter gearboxes yet; import an AMT or MT vehicle",
-        ));
-    }
+    let tc_block = gbx.torque_converter.as_ref().filter(|t| t.enabled);
+    let automatic = gbx.gearbox_type.to_ascii_uppercase().starts_with("AT") || tc_block.is_some();
+    let converter = if automatic {
+        let t = tc_block.ok_or_else(|| {
+            IoError::content(
+                gsrc.clone(),
+                format!(
+                    "GearboxType {} without an enabled TorqueConverter; an automatic gearbox needs its converter (.vtcc)",
+                    gbx.gearbox_type
+                ),
+            )
+        })?;
+        let f = file_ref(gbx_dir, &t.file).ok_or_else(|| {
+            IoError::content(gsrc.clone(), "TorqueConverter.File names no .vtcc file")
+        })?;
+        let curve = curves::read_vtcc(&json::read_text(&f)?, &f.display().to_string())?;
+        Some(converter_params(
+            curve,
+            t,
+            &f.display().to_string(),
+            t_max,
+            &mut notes,
+        )?)
+    } else {
+        None
+    };
     if gbx.gears.len() < 2 {
         return Err(IoError::content(
             gsrc,
@@ -261,14 +281,44 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
         .filter(|(k, _)| gear_maps.contains(k))
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
-    let ratios: Vec<f64> = gbx.gears[1..].iter().map(|g| g.ratio).collect();
+    // An automatic's first gear is declared twice, with the converter (`TCactive`) and
+    // locked; drivelab's converter has its own lock-up clutch, so the pair is one gear.
+    let mechanical: Vec<usize> = (1..gbx.gears.len())
+        .filter(|&k| {
+            !(automatic
+                && gbx.gears[k].tc_active
+                && gbx
+                    .gears
+                    .get(k + 1)
+                    .is_some_and(|n| !n.tc_active && n.ratio == gbx.gears[k].ratio))
+        })
+        .collect();
+    if automatic {
+        notes.push(format!(
+            "automatic gearbox: {} gears declared, {} mechanical ones (a converter gear and its locked twin are one gear; the converter's lock-up clutch does the rest)",
+            gbx.gears.len() - 1,
+            mechanical.len()
+        ));
+        if !gear_maps.is_empty() {
+            return Err(IoError::content(
+                gsrc,
+                "an automatic gearbox with gear loss maps: drivelab's automatic gearbox takes one efficiency per gear; give each gear an Efficiency",
+            ));
+        }
+    }
+    let effs: Vec<f64> = if effs.is_empty() {
+        effs
+    } else {
+        mechanical.iter().map(|&k| effs[k - 1]).collect()
+    };
+    let ratios: Vec<f64> = mechanical.iter().map(|&k| gbx.gears[k].ratio).collect();
     let n_gears = ratios.len();
     let shift_time = if gbx.trac_int > 0.0 {
         gbx.trac_int
     } else {
         1.0
     };
-    if gbx.trac_int <= 0.0 {
+    if gbx.trac_int <= 0.0 && !automatic {
         notes.push("shift time: TracInt is 0 in the gearbox file; 1 s used [dl]".into());
     }
     if gbx.gearbox_type.eq_ignore_ascii_case("MT") {
@@ -477,27 +527,98 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
     };
 
     // Controllers and the parts VECTO does not declare.
-    let max_step = ratios.windows(2).map(|w| w[0] / w[1]).fold(1.0, f64::max);
-    let (up, down, up_fl, down_fl) =
-        shift_speeds(&fld, eng.idling_speed, polygon.as_ref(), t_max, max_step)?;
-    let start_gear = start_gear(
-        &ratios,
-        gbx.gears[0].ratio,
-        radius,
-        total,
-        rrc,
-        &fld,
-        eng.idling_speed,
-        &gbx,
-    )?;
-    notes.push(format!(
-        "shift speeds: up {up} / {up_fl} rpm, down {down} / {down_fl} rpm at part / full load ({}), start gear {start_gear} (VECTO's start rule) [dl]",
-        if polygon.is_some() {
-            "the shift polygon's at half and at full peak torque"
-        } else {
-            "part load: end of the torque plateau and 80 % of peak torque; full load: peak power and 90 % of it"
-        }
-    ));
+    let mut sections = Sections::default();
+    let mut clutch_start_full = eng.idling_speed + 400.0;
+    if let Some(converter) = converter {
+        let polygon = polygon.ok_or_else(|| {
+            IoError::content(
+                gsrc.clone(),
+                "an automatic gearbox without a ShiftPolygon; drivelab shifts a VECTO automatic on its polygons",
+            )
+        })?;
+        let peak_tr = converter.torque_ratio.iter().copied().fold(1.0, f64::max);
+        let clutch_max = (1.25 * peak_tr * t_max / 100.0).ceil() * 100.0;
+        // VECTO shifts the converter gear to its locked twin on the same polygon: up when
+        // the locked speed passes the upshift line, back below the downshift line.
+        let lock = polygon.up_rpm.iter().copied().fold(f64::INFINITY, f64::min);
+        let unlock = polygon
+            .down_rpm
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            .max(eng.idling_speed + 50.0)
+            .min(lock - 50.0);
+        notes.push(format!(
+            "automatic gearbox: a clutch per gear of {clutch_max} N m at the input (1.25 × peak torque × the converter's peak torque ratio {peak_tr}), input and output shafts 0.05 kg m2 each [dl]"
+        ));
+        notes.push(format!(
+            "shift: VECTO's AT polygon (up {:?} / down {:?} rpm); lock-up above {lock} rpm turbine speed (the polygon's upshift line, as VECTO's converter-to-locked shift), unlocked below {unlock} rpm (the downshift line, kept 50 rpm above idle) [dl]; power-shift pressures, phases and kick-down: drivelab's defaults [dl]",
+            polygon.up_rpm, polygon.down_rpm
+        ));
+        sections.torque_converter = Some(converter);
+        sections.automatic_gearbox = Some(AutomaticGearboxParams {
+            ratios: ratios.clone(),
+            efficiencies: effs,
+            clutch_max_torque_nm: Some(clutch_max),
+            ..AutomaticGearboxParams::default()
+        });
+        sections.automatic_tcu = Some(AutomaticTcuParams {
+            polygons: Some(ShiftPolygonParams {
+                torque_nm: polygon.torque_nm.clone(),
+                downshift_rpm: polygon.down_rpm.clone(),
+                upshift_rpm: polygon.up_rpm.clone(),
+            }),
+            ..AutomaticTcuParams::new(lock, unlock)
+        });
+    } else {
+        let max_step = ratios.windows(2).map(|w| w[0] / w[1]).fold(1.0, f64::max);
+        let (up, down, up_fl, down_fl) =
+            shift_speeds(&fld, eng.idling_speed, polygon.as_ref(), t_max, max_step)?;
+        let start_gear = start_gear(
+            &ratios,
+            gbx.gears[0].ratio,
+            radius,
+            total,
+            rrc,
+            &fld,
+            eng.idling_speed,
+            &gbx,
+        )?;
+        notes.push(format!(
+            "shift speeds: up {up} / {up_fl} rpm, down {down} / {down_fl} rpm at part / full load ({}), start gear {start_gear} (VECTO's start rule) [dl]",
+            if polygon.is_some() {
+                "the shift polygon's at half and at full peak torque"
+            } else {
+                "part load: end of the torque plateau and 80 % of peak torque; full load: peak power and 90 % of it"
+            }
+        ));
+        clutch_start_full = clutch_start_full.min(down);
+        sections.gearbox = Some(GearboxParams {
+            ratios: ratios.clone(),
+            efficiencies: effs,
+            inertias_kgm2: vec![gbx.inertia; n_gears],
+            shift_time_s: shift_time,
+            gear_loss_maps: gear_maps,
+            loss_maps: gear_map_set,
+        });
+        sections.clutch = Some(ClutchParams {
+            max_torque_nm: (1.5 * t_max).round(),
+            static_factor: 1.0,
+            disc_inertia_kgm2: 0.1,
+        });
+        sections.tcu = Some(TcuParams {
+            rate_hz: 100.0,
+            upshift_rpm: up,
+            downshift_rpm: down,
+            hysteresis_rpm: 100.0,
+            min_time_between_shifts_s: 2.0,
+            clutch_close_time_s: 0.2,
+            start_gear,
+            torque_ramp_nm_per_s: 10_000.0,
+            full_load_upshift_rpm: Some(up_fl),
+            full_load_downshift_rpm: Some(down_fl),
+        });
+    }
     let aux_w = aux_power(&mission);
     notes.push(format!(
         "auxiliaries: {aux_w} W constant (VECTO's technology power tables are not in the public data) [dl]"
@@ -558,19 +679,12 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             efficiency: axle_eff,
             loss_map: axle_map,
         },
-        gearbox: GearboxParams {
-            ratios: ratios.clone(),
-            efficiencies: effs,
-            inertias_kgm2: vec![gbx.inertia; n_gears],
-            shift_time_s: shift_time,
-            gear_loss_maps: gear_maps,
-            loss_maps: gear_map_set,
-        },
-        clutch: ClutchParams {
-            max_torque_nm: (1.5 * t_max).round(),
-            static_factor: 1.0,
-            disc_inertia_kgm2: 0.1,
-        },
+        gearbox: sections.gearbox,
+        clutch: sections.clutch,
+        torque_converter: sections.torque_converter,
+        automatic_gearbox: sections.automatic_gearbox,
+        drive_shaft: None,
+        automatic_tcu: sections.automatic_tcu,
         engine,
         auxiliaries: AuxiliariesParams {
             power_w: aux_w,
@@ -601,7 +715,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             hold_brake_pct: 30.0,
             clutch_engage_start_rpm: eng.idling_speed + 50.0,
             clutch_engage_full_rpm: eng.idling_speed + 450.0,
-            clutch_engage_start_full_pedal_rpm: (eng.idling_speed + 400.0).min(down),
+            clutch_engage_start_full_pedal_rpm: clutch_start_full,
         },
         ecu: EcuParams {
             rate_hz: 100.0,
@@ -617,18 +731,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
                 torque_nm: vec![vec![0.0, 0.0], vec![ind_max, ind_max]],
             },
         },
-        tcu: TcuParams {
-            rate_hz: 100.0,
-            upshift_rpm: up,
-            downshift_rpm: down,
-            hysteresis_rpm: 100.0,
-            min_time_between_shifts_s: 2.0,
-            clutch_close_time_s: 0.2,
-            start_gear,
-            torque_ramp_nm_per_s: 10_000.0,
-            full_load_upshift_rpm: Some(up_fl),
-            full_load_downshift_rpm: Some(down_fl),
-        },
+        tcu: sections.tcu,
         topology: Default::default(),
     };
     params.validate().map_err(|e| {
@@ -660,6 +763,82 @@ impl Imported {
         out.push_str(&crate::vehicle_file::to_toml(&self.params)?);
         Ok(out)
     }
+}
+
+/// The transmission sections of the vehicle file: a stepped gearbox's or an automatic's.
+#[derive(Default)]
+struct Sections {
+    gearbox: Option<GearboxParams>,
+    clutch: Option<ClutchParams>,
+    tcu: Option<TcuParams>,
+    torque_converter: Option<TorqueConverterParams>,
+    automatic_gearbox: Option<AutomaticGearboxParams>,
+    automatic_tcu: Option<AutomaticTcuParams>,
+}
+
+/// VECTO's converter (`.vtcc` and the `.vgbx`'s block) → drivelab's. A characteristic that
+/// stops short of `ν = 1` is closed linearly to `TR = 1`, `MP = 0` there, and continued for
+/// coasting with VECTO's default drag curve (`DefaultTC.vtcc`, ν > 1), as VECTO does.
+fn converter_params(
+    curve: curves::TorqueConverterCurve,
+    block: &json::TorqueConverter,
+    source: &str,
+    t_max: f64,
+    notes: &mut Vec<String>,
+) -> Result<TorqueConverterParams, IoError> {
+    let (mut nu, mut tr, mut mp) = (curve.speed_ratio, curve.torque_ratio, curve.ref_torque_nm);
+    let last = *nu.last().unwrap_or(&0.0);
+    if last < 1.0 {
+        nu.push(1.0);
+        tr.push(1.0);
+        mp.push(0.0);
+        notes.push(format!(
+            "torque converter: {source} ends at speed ratio {last}; closed to torque ratio 1 and no pump torque at 1 [dl]"
+        ));
+    }
+    if *nu.last().unwrap_or(&0.0) <= 1.0 {
+        let drag = curves::read_vtcc(embedded::DEFAULT_TC, "DefaultTC.vtcc")?;
+        let top = *nu.last().unwrap_or(&1.0);
+        for ((&n, &t), &m) in drag
+            .speed_ratio
+            .iter()
+            .zip(&drag.torque_ratio)
+            .zip(&drag.ref_torque_nm)
+        {
+            if n > top {
+                nu.push(n);
+                tr.push(t);
+                mp.push(m);
+            }
+        }
+        notes.push(
+            "torque converter: coasting (speed ratio > 1) from VECTO's DefaultTC.vtcc".into(),
+        );
+    }
+    let inertia = if block.inertia > 0.0 {
+        block.inertia
+    } else {
+        0.5
+    };
+    notes.push(format!(
+        "torque converter: pump inertia {inertia} kg m2 (the .vgbx's{}), turbine 0.2 kg m2, lock-up clutch {} N m (1.5 × peak engine torque) [dl]",
+        if block.inertia > 0.0 { "" } else { " is 0: drivelab's default" },
+        (1.5 * t_max).round()
+    ));
+    Ok(TorqueConverterParams {
+        speed_ratio: nu,
+        torque_ratio: tr,
+        input_torque_nm: mp,
+        reference_speed_rpm: block.ref_rpm,
+        pump_inertia_kgm2: inertia,
+        turbine_inertia_kgm2: 0.2,
+        turbine_drag: None,
+        lockup: LockupParams {
+            max_torque_nm: (1.5 * t_max).round(),
+            static_factor: 1.0,
+            time_constant_s: 0.1,
+        },
+    })
 }
 
 fn round3(x: f64) -> f64 {

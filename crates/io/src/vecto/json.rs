@@ -171,6 +171,16 @@ pub struct TorqueConverter {
     pub enabled: bool,
     #[serde(default)]
     pub file: String,
+    /// Speed the `.vtcc`'s input torques are given at, rpm.
+    #[serde(default = "ref_rpm", rename = "RefRPM")]
+    pub ref_rpm: f64,
+    /// Inertia of the converter's engine side (the pump), kg·m².
+    #[serde(default)]
+    pub inertia: f64,
+}
+
+fn ref_rpm() -> f64 {
+    1000.0
 }
 
 /// Vehicle file body (`.vveh`).
