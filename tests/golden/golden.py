@@ -2,6 +2,7 @@
 """Golden results of every preset and scenario: freeze them, or check a build against them.
 
     python3 tests/golden/golden.py freeze [BIN]   # writes tests/golden/expected/*.json
+    python3 tests/golden/golden.py freeze-missing [BIN]   # freezes only cases with no file yet
     python3 tests/golden/golden.py check  [BIN]   # runs the cases again, compares, exit 1 on a difference
 
 Each case (tests/golden/cases.txt) is `drivelab run ARGS --record-hz 10`; what is kept is the
@@ -54,14 +55,21 @@ def run_case(binary, name, args, work):
     return {"args": args, "summary": summary, "trace": {"names": header, "rows": keep}}
 
 
+NEW = set()
+
+
 def differ(a, b, path):
     if isinstance(a, dict) and isinstance(b, dict):
         out = []
         for k in sorted(set(a) | set(b)):
             if k in SKIP:
                 continue
-            if k not in a or k not in b:
-                out.append(f"{path}.{k}: only in {'expected' if k in a else 'actual'}")
+            if k not in b:
+                out.append(f"{path}.{k}: only in expected")
+                continue
+            if k not in a:
+                # A new output (a key the frozen results predate) changes no result.
+                NEW.add(f"{path}.{k}")
                 continue
             out += differ(a[k], b[k], f"{path}.{k}")
         return out
@@ -92,7 +100,9 @@ def main():
         for name, args in cases():
             got = run_case(binary, name, args, work)
             path = os.path.join(expected_dir, name + ".json")
-            if mode == "freeze":
+            if mode == "freeze-missing" and os.path.exists(path):
+                continue
+            if mode in ("freeze", "freeze-missing"):
                 with open(path, "w") as f:
                     json.dump(got, f, sort_keys=True)
                     f.write("\n")
@@ -108,6 +118,8 @@ def main():
                     print("   ", line)
             else:
                 print(f"same    {name}")
+    if NEW:
+        print("new outputs (not in the frozen results, not compared): " + ", ".join(sorted({n.split('[')[0] for n in NEW})))
     if failures:
         print(f"{failures} golden case(s) differ")
         sys.exit(1)

@@ -77,6 +77,10 @@ pub struct EnergyAudit {
     /// The vehicle's other meters, by key (a torque converter's loss, a shaft's stored energy).
     #[serde(flatten)]
     pub other: BTreeMap<String, f64>,
+    /// The keys of `other` that are driveline losses (the rest store energy or belong
+    /// elsewhere), in key order.
+    #[serde(skip)]
+    pub other_driveline_losses: Vec<String>,
     pub residual: f64,
 }
 
@@ -135,9 +139,13 @@ pub fn energy_audit(trace: &Trace, meters: &[MeterSpec]) -> EnergyAudit {
             Some(v) => *v = e,
             None => {
                 a.other.insert(m.key.clone(), e);
+                if m.role == Role::Loss && m.group == "driveline" {
+                    a.other_driveline_losses.push(m.key.clone());
+                }
             }
         }
     }
+    a.other_driveline_losses.sort();
     a.residual = sources - losses - storage;
     a
 }

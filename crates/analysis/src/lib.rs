@@ -12,6 +12,7 @@
 pub mod energy;
 pub mod hils;
 pub mod metrics;
+pub mod shifts;
 pub mod vecto_table;
 pub mod verify;
 pub mod whtc;

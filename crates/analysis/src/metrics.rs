@@ -29,6 +29,8 @@ pub struct RunContext {
     pub lower_heating_value_mj_per_kg: f64,
     /// The vehicle's energy meters (from its registry).
     pub meters: Vec<drivelab_core::component::MeterSpec>,
+    /// The run's shifts (watched at the model step).
+    pub shifts: Vec<drivelab_core::trace::ShiftEvent>,
 }
 
 /// The summary of a run (`summary.json`; key names are stable).
@@ -57,6 +59,8 @@ pub struct Summary {
     pub energy_residual_pct: f64,
     /// Share of the time the engine spent in each speed × torque cell, %.
     pub operating_points: OperatingPoints,
+    /// Shift quality: every shift's jerk, acceleration drop, duration and friction energy.
+    pub shifts: crate::shifts::ShiftSummary,
     /// Hybrids: the energy-storage statistics of seed 003 Tables 1–2.
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub hybrid: Option<HybridStats>,
@@ -236,6 +240,7 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
         },
         energy_kwh: energy,
         operating_points: operating_points(trace),
+        shifts: crate::shifts::ShiftSummary::of(&ctx.shifts),
         hybrid: hybrid_stats(trace),
     }
 }

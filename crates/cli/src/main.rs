@@ -858,6 +858,7 @@ fn run_context(
         co2_kg_per_kg: p.fuel.co2_kg_per_kg,
         lower_heating_value_mj_per_kg: p.fuel.lower_heating_value_mj_per_kg,
         meters: r.meters.clone(),
+        shifts: r.shifts.clone(),
     }
 }
 
@@ -1078,9 +1079,9 @@ fn print_summary(s: &Summary) {
                 e.gearbox,
                 e.final_drive,
                 e.retarder,
-                e.other
+                e.other_driveline_losses
                     .iter()
-                    .map(|(k, v)| format!(", {} {v:.3}", k.replace('_', " ")))
+                    .map(|k| format!(", {} {:.3}", k.replace('_', " "), e.get(k)))
                     .collect::<String>()
             ),
         ),
@@ -1202,11 +1203,17 @@ fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions
 
 fn check(vehicle: &str) -> Res {
     let p = load_vehicle(vehicle, None, None)?;
+    let ratios = p.gear_ratios()?;
     println!(
-        "{vehicle}: ok — {} ({} gears, {:.0} kg)",
+        "{vehicle}: ok — {} ({} gears, {:.0} kg); gear ratios {}",
         p.name,
-        p.gear_ratios()?.len(),
-        p.chassis.mass_kg
+        ratios.len(),
+        p.chassis.mass_kg,
+        ratios
+            .iter()
+            .map(|r| format!("{r:.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     Ok(())
 }

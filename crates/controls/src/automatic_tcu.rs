@@ -9,7 +9,7 @@
 //! up when the next gear's operating point at the same power lies right of the upshift line,
 //! down when the present one lies left of the downshift line. Both shift one gear at a time,
 //! not within `min_time_between_shifts_s` of the last, and drop to 1st as the vehicle stops.
-//! **Kick-down:** as the pedal passes `kickdown_pedal_pct` (the kick-down switch) the lowest
+//! **Kick-down** (unless `kickdown = false`): as the pedal passes `kickdown_pedal_pct` (the kick-down switch) the lowest
 //! gear whose input speed stays below `kickdown_max_rpm` is taken at once; while the pedal
 //! stays there (5 % hysteresis) the gear is held until the input reaches `kickdown_max_rpm`,
 //! so the shift rule cannot take the kick-down back at once.
@@ -19,9 +19,12 @@
 //! ones the other way round. Each element's pressure command (`GearboxCmd_Element{k}_pct`,
 //! what the gearbox's solenoids are asked for) follows a profile:
 //! * **upshift** (and coasting downshift): *fill* — the on-coming at the fill pressure for the
-//!   fill time, then at its kiss point; *torque phase* — on-coming ramps to the holding
-//!   pressure while the off-going ramps out, so the torque passes from one to the other at the
-//!   old ratio; *inertia phase* — the on-coming ramps to full pressure and pulls the input down
+//!   fill time (the piston strokes to just short of its plates: no torque yet; a fill pressure
+//!   above the kiss point would tie the gearset up against the off-going element);
+//!   *torque phase* — the on-coming ramps from its kiss point to the holding pressure while the
+//!   off-going stays applied until the torque through it has fallen to zero, then lets go (from
+//!   the gearbox's element-torque measurements; without them it ramps out over the phase), so
+//!   the torque passes from one to the other at the old ratio; *inertia phase* — the on-coming ramps to full pressure and pulls the input down
 //!   to the new gear's speed, the engine's torque cut by `torque_reduction_pct` meanwhile
 //!   (`TcuCmd_TorqueLimit_Nm`, the ECU honours it); done when every on-coming element sticks;
 //! * **power-on downshift**: the off-going drops to a slipping pressure and lets the engine
@@ -77,6 +80,9 @@ pub struct AutomaticTcuParams {
     pub schedule: Option<ShiftScheduleParams>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub polygons: Option<ShiftPolygonParams>,
+    /// Whether the pedal's kick-down switch acts (VECTO's AT strategy has none).
+    #[serde(default = "yes")]
+    pub kickdown: bool,
     #[serde(default = "kd_pedal")]
     pub kickdown_pedal_pct: f64,
     #[serde(default = "kd_rpm")]
@@ -119,6 +125,7 @@ impl AutomaticTcuParams {
             rate_hz: crate::default_rate_hz(),
             schedule: None,
             polygons: None,
+            kickdown: true,
             kickdown_pedal_pct: kd_pedal(),
             kickdown_max_rpm: kd_rpm(),
             min_time_between_shifts_s: min_gap(),
@@ -140,6 +147,9 @@ impl AutomaticTcuParams {
     }
 }
 
+fn yes() -> bool {
+    true
+}
 fn kd_pedal() -> f64 {
     95.0
 }
@@ -156,7 +166,7 @@ fn fill_t() -> f64 {
     0.1
 }
 fn fill_p() -> f64 {
-    45.0
+    8.0
 }
 fn kiss_p() -> f64 {
     12.0
@@ -253,6 +263,8 @@ struct Shift {
     total: f64,
     power_on_down: bool,
     torque_limit: f64,
+    /// Torque the off-going elements carried as the torque phase began (0: not yet seen).
+    off_torque0: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -287,6 +299,10 @@ pub struct AutomaticTcu {
     cmds: Vec<f64>,
     ids: Option<Ids>,
     element_ids: Vec<SignalId>,
+    /// The elements' torque measurements (empty where the gearbox publishes none).
+    element_torque_ids: Vec<SignalId>,
+    /// Their values, read each step.
+    element_torques: Vec<f64>,
 }
 
 fn table(field: &str, xs: &[f64], ys: &[f64]) -> Result<Table1D, CoreError> {
@@ -439,6 +455,16 @@ impl AutomaticTcuParams {
                 ),
             ));
         }
+        if self.fill_pressure_pct > self.kiss_pressure_pct {
+            return Err(CoreError::param(
+                "automatic_tcu.fill_pressure_pct",
+                self.fill_pressure_pct,
+                format!(
+                    "at most kiss_pressure_pct ({} %): a fill that presses the plates ties the gearset up against the off-going element",
+                    self.kiss_pressure_pct
+                ),
+            ));
+        }
         for (f, v) in [
             ("automatic_tcu.fill_pressure_pct", self.fill_pressure_pct),
             ("automatic_tcu.kiss_pressure_pct", self.kiss_pressure_pct),
@@ -486,6 +512,8 @@ impl AutomaticTcuParams {
             cmds,
             ids: None,
             element_ids: Vec::new(),
+            element_torque_ids: Vec::new(),
+            element_torques: Vec::new(),
         })
     }
 }
@@ -601,7 +629,16 @@ impl AutomaticTcu {
     }
 
     /// One step of the shift under way; returns whether it finished.
-    fn advance(&mut self, s: &mut Shift, h: f64, w_in: f64, w_out: f64, engaged: usize) -> bool {
+    #[allow(clippy::too_many_arguments)]
+    fn advance(
+        &mut self,
+        s: &mut Shift,
+        h: f64,
+        w_in: f64,
+        w_out: f64,
+        engaged: usize,
+        torques: &[f64],
+    ) -> bool {
         s.t += h;
         s.total += h;
         let p = &self.p;
@@ -653,12 +690,32 @@ impl AutomaticTcu {
                     ),
                     &mut self.cmds,
                 );
-                set(
-                    off,
-                    ramp(100.0, 0.0, s.t, p.torque_phase_s),
-                    &mut self.cmds[..],
-                );
-                if s.t >= p.torque_phase_s {
+                // The off-going elements hold at full pressure while the on-coming takes the
+                // torque over, and let go once the torque through them has fallen to zero
+                // (released loaded they flare, held past zero they fight the on-coming: a
+                // tie-up). Without torque feedback they ramp out over the phase.
+                let off_torque: f64 = torques
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| off & (1 << k) != 0)
+                    .map(|(_, t)| t)
+                    .sum();
+                if s.off_torque0 == 0.0 {
+                    s.off_torque0 = off_torque;
+                }
+                let unloaded = !torques.is_empty()
+                    && s.off_torque0 != 0.0
+                    && off_torque * s.off_torque0.signum() <= 0.05 * s.off_torque0.abs();
+                let off_cmd = if torques.is_empty() {
+                    ramp(100.0, 0.0, s.t, p.torque_phase_s)
+                } else if unloaded {
+                    0.0
+                } else {
+                    100.0
+                };
+                set(off, off_cmd, &mut self.cmds[..]);
+                if s.t >= p.torque_phase_s || unloaded {
+                    set(off, 0.0, &mut self.cmds[..]);
                     s.phase = Phase::Inertia;
                     s.t = 0.0;
                 }
@@ -744,6 +801,11 @@ impl Controller for AutomaticTcu {
             .iter()
             .map(|(n, _)| r.lookup(n))
             .collect::<Result<_, _>>()?;
+        self.element_torque_ids = (1..=self.elements)
+            .map(|k| r.lookup(&format!("Gearbox_Element{k}Torque_Nm")).ok())
+            .collect::<Option<Vec<_>>>()
+            .unwrap_or_default();
+        self.element_torques = vec![0.0; self.element_torque_ids.len()];
         Ok(())
     }
     fn step(&mut self, bus: &mut Bus, _t: f64, h: f64) {
@@ -758,7 +820,9 @@ impl Controller for AutomaticTcu {
         let mut limit = NO_LIMIT;
         let mut phase_code = 0.0;
         let was = self.kicked;
-        self.kicked = if was {
+        self.kicked = if !self.p.kickdown {
+            false
+        } else if was {
             pedal >= self.p.kickdown_pedal_pct - 5.0
         } else {
             pedal >= self.p.kickdown_pedal_pct
@@ -784,6 +848,7 @@ impl Controller for AutomaticTcu {
                         t: 0.0,
                         total: 0.0,
                         power_on_down,
+                        off_torque0: 0.0,
                         torque_limit: if want > self.gear && torque > 0.0 {
                             torque * (1.0 - self.p.torque_reduction_pct / 100.0)
                         } else {
@@ -797,8 +862,17 @@ impl Controller for AutomaticTcu {
             }
             Some(_) => {}
         }
+        for (t, &sid) in self
+            .element_torques
+            .iter_mut()
+            .zip(&self.element_torque_ids)
+        {
+            *t = bus.get(sid);
+        }
         if let Some(mut s) = self.shift {
-            let finished = self.advance(&mut s, h, w_in, w_out, engaged);
+            let torques = std::mem::take(&mut self.element_torques);
+            let finished = self.advance(&mut s, h, w_in, w_out, engaged, &torques);
+            self.element_torques = torques;
             if finished {
                 self.gear = s.to;
                 self.shift = None;

@@ -1,7 +1,8 @@
 //! A recorded trace: named, unit-tagged columns sampled at common times (struct of vectors).
 //!
 //! The recorder in `drivelab-sim` fills it; analysis functions read it; `drivelab-io` writes it.
-//! Columns are looked up by name only after a run, never per step.
+//! Columns are looked up by name only after a run, never per step. Beside the samples the
+//! recorder keeps events it watches at every model step ([`ShiftEvent`]).
 
 /// A columnar time series.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -30,4 +31,22 @@ impl Trace {
     pub fn is_empty(&self) -> bool {
         self.time.is_empty()
     }
+}
+
+/// One gear shift as the simulation watched it at the model step (see
+/// `drivelab_sim::shift_monitor` for the definitions).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ShiftEvent {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub from_gear: u32,
+    pub to_gear: u32,
+    /// `true` for an upshift.
+    pub up: bool,
+    pub duration_s: f64,
+    pub engine_rpm: f64,
+    pub speed_kmh: f64,
+    pub peak_jerk_mps3: f64,
+    pub accel_drop_mps2: f64,
+    pub friction_energy_j: f64,
 }

@@ -11,6 +11,16 @@ pub const PRESETS: &[(&str, &str, &str)] = &[
         include_str!("../../../data/presets/city-bus.toml"),
     ),
     (
+        "city-bus-at",
+        "VECTO AT demo city bus, 7.7 l, torque converter + 3-speed automatic, shift polygons (EUPL)",
+        include_str!("../../../data/presets/city-bus-at.toml"),
+    ),
+    (
+        "city-bus-at6",
+        "14 t city bus, 6-speed planetary automatic, torque converter, compliant drive shaft (seeds 001, 003)",
+        include_str!("../../../data/presets/city-bus-at6.toml"),
+    ),
+    (
         "hybrid-truck",
         "25 t P2 hybrid distribution truck, 45 kW machine, 2.5 kWh battery, 12-speed AMT (seed 003 App. C.2)",
         include_str!("../../../data/presets/hybrid-truck.toml"),

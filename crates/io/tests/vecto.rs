@@ -28,6 +28,12 @@ const TRUCKS: &[(&str, &str, &str, &str)] = &[
         "delivery-truck-12t",
     ),
     ("24t Coach", "24t Coach.vecto", "coach", "coach-24t"),
+    (
+        "AT-TC Demo Vehicle",
+        "AT Bus Demo.vecto",
+        "citybus_heavy_urban",
+        "city-bus-at",
+    ),
 ];
 
 fn opts(mission: &str, name: &str) -> ImportOptions {

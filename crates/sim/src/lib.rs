@@ -13,6 +13,7 @@ pub mod cycle;
 pub mod faults;
 pub mod mission;
 pub mod recorder;
+pub mod shift_monitor;
 pub mod signals;
 pub mod simulation;
 pub mod vehicle;

@@ -11,8 +11,10 @@ use drivelab_core::CoreError;
 use crate::cycle::{Cursor, DriveCycle};
 use crate::mission::{AccelLimits, Mission, MissionState};
 use crate::recorder::Recorder;
+use crate::shift_monitor::ShiftMonitor;
 use crate::signals::{ALWAYS_RECORDED, DEFAULT_RECORDED, HYBRID_RECORDED};
 use crate::vehicle::{Vehicle, VehicleParams};
+use drivelab_core::trace::ShiftEvent;
 
 /// What to record.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +66,8 @@ pub struct RunResult {
     pub duration_s: f64,
     /// The vehicle's energy meters (signals, roles, audit keys): what the audit sums.
     pub meters: Vec<drivelab_core::component::MeterSpec>,
+    /// Every shift, watched at the model step.
+    pub shifts: Vec<ShiftEvent>,
 }
 
 /// What the vehicle is asked to follow (one per simulation: variant sizes do not matter).
@@ -87,6 +91,7 @@ pub struct Snapshot {
     targets: Targets,
     step: u64,
     held: (u64, f64, f64),
+    shifts: Option<ShiftMonitor>,
 }
 
 /// Period of a mission's reference update (the driver's view of the road), s.
@@ -110,6 +115,8 @@ pub struct Simulation {
     /// until then.
     held: (u64, f64, f64),
     recorder: Recorder,
+    /// Shift quality, watched at every model step.
+    shifts: Option<ShiftMonitor>,
 }
 
 impl Simulation {
@@ -242,6 +249,7 @@ impl Simulation {
             Targets::Distance(_) => total_steps / every / 2 + 2,
         };
         let recorder = Recorder::new(reg, ids, every, expected as usize);
+        let shifts = ShiftMonitor::connect(&vehicle.registry);
         let mut sim = Self {
             vehicle,
             targets,
@@ -254,6 +262,7 @@ impl Simulation {
             target_every: ((TARGET_PERIOD_S / cfg.step_s).round() as u64).max(1),
             held: (0, 0.0, 0.0),
             recorder,
+            shifts,
         };
         sim.write_targets(sim.time());
         sim.recorder.sample(&sim.vehicle.bus, 0, sim.time(), true);
@@ -380,6 +389,9 @@ impl Simulation {
         let t1 = self.time();
         self.vehicle.bus.set_time(t1);
         self.recorder.sample(&self.vehicle.bus, self.step, t1, end);
+        if let Some(m) = &mut self.shifts {
+            m.sample(&self.vehicle.bus, t1, self.h);
+        }
         end
     }
 
@@ -418,6 +430,7 @@ impl Simulation {
     /// Ends the run and hands back the recording.
     pub fn into_result(self) -> RunResult {
         RunResult {
+            shifts: self.shifts.map(ShiftMonitor::finish).unwrap_or_default(),
             meters: self.vehicle.registry.meters().to_vec(),
             steps: self.step,
             step_s: self.h,
@@ -433,6 +446,7 @@ impl Simulation {
             targets: self.targets.clone(),
             step: self.step,
             held: self.held,
+            shifts: self.shifts.clone(),
         }
     }
 
@@ -442,6 +456,7 @@ impl Simulation {
         self.targets = s.targets.clone();
         self.step = s.step;
         self.held = s.held;
+        self.shifts = s.shifts.clone();
         let t = self.time();
         self.recorder.truncate_after(t, s.step);
     }

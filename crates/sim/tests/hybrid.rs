@@ -50,6 +50,7 @@ fn run(p: &VehicleParams, c: DriveCycle, cfg: &RunConfig) -> (RunResult, Summary
         co2_kg_per_kg: p.fuel.co2_kg_per_kg,
         lower_heating_value_mj_per_kg: p.fuel.lower_heating_value_mj_per_kg,
         meters: r.meters.clone(),
+        shifts: r.shifts.clone(),
     };
     let s = summarize(&r.trace, &ctx);
     (r, s)

@@ -552,7 +552,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             "automatic gearbox: a clutch per gear of {clutch_max} N m at the input (1.25 × peak torque × the converter's peak torque ratio {peak_tr}), input and output shafts 0.05 kg m2 each [dl]"
         ));
         notes.push(format!(
-            "shift: VECTO's AT polygon (up {:?} / down {:?} rpm); lock-up above {lock} rpm turbine speed (the polygon's upshift line, as VECTO's converter-to-locked shift), unlocked below {unlock} rpm (the downshift line, kept 50 rpm above idle) [dl]; power-shift pressures, phases and kick-down: drivelab's defaults [dl]",
+            "shift: VECTO's AT polygon (up {:?} / down {:?} rpm); lock-up above {lock} rpm turbine speed (the polygon's upshift line, as VECTO's converter-to-locked shift), unlocked below {unlock} rpm (the downshift line, kept 50 rpm above idle) [dl]; no kick-down (VECTO's AT strategy has none); power-shift pressures and phases: drivelab's defaults [dl]",
             polygon.up_rpm, polygon.down_rpm
         ));
         sections.torque_converter = Some(converter);
@@ -568,6 +568,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
                 downshift_rpm: polygon.down_rpm.clone(),
                 upshift_rpm: polygon.up_rpm.clone(),
             }),
+            kickdown: false,
             ..AutomaticTcuParams::new(lock, unlock)
         });
     } else {
