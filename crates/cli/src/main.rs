@@ -20,7 +20,9 @@ use drivelab_io::vecto::import::{import_job, ImportOptions};
 use drivelab_io::{
     cycle_csv, embedded, mission_csv, results, scenario_file, time_table, vehicle_file,
 };
-use drivelab_scenarios::{coastdown, cruise, gradeability, scripted, wot, Outcome, SCENARIOS};
+use drivelab_scenarios::{
+    coastdown, cruise, gradeability, scripted, stall, wot, Outcome, SCENARIOS,
+};
 use drivelab_sim::simulation::Record;
 use drivelab_sim::{RunConfig, RunResult, Simulation, Vehicle, VehicleParams};
 
@@ -196,7 +198,7 @@ struct RunArgs {
     /// Preset name or vehicle file (TOML).
     #[arg(long, default_value = "city-bus")]
     vehicle: String,
-    /// Scenario: drive-cycle, wot, gradeability, cruise, coastdown, scripted.
+    /// Scenario: drive-cycle, wot, stall, gradeability, cruise, coastdown, scripted.
     #[arg(long, default_value = "drive-cycle")]
     scenario: String,
     /// A scenario file (TOML: `scenario = "cruise"`, `speed_kmh = 50`, …); its settings
@@ -222,9 +224,12 @@ struct RunArgs {
     /// coastdown: end speed, km/h.
     #[arg(long, default_value_t = 10.0)]
     to_kmh: f64,
-    /// wot, cruise: length of the run, s.
+    /// wot, cruise, stall: length of the run, s.
     #[arg(long)]
     duration_s: Option<f64>,
+    /// wot: accelerator pedal held, % [default: 100].
+    #[arg(long)]
+    pedal_pct: Option<f64>,
     /// scripted: inputs as CSV (time_s, then accel_pct, brake_pct, clutch_pct, gear or signal names).
     #[arg(long)]
     inputs: Option<PathBuf>,
@@ -285,6 +290,7 @@ impl Default for RunArgs {
             from_kmh: None,
             to_kmh: 10.0,
             duration_s: None,
+            pedal_pct: None,
             inputs: None,
             gear: 0,
             max_slip_s: 5.0,
@@ -539,6 +545,14 @@ fn run_scenario(
             &wot::Wot {
                 from_kmh: a.from_kmh.unwrap_or(0.0),
                 duration_s: a.duration_s.unwrap_or(150.0),
+                pedal_pct: a.pedal_pct.unwrap_or(100.0),
+            },
+            cfg,
+        )?,
+        "stall" => stall::run(
+            params,
+            &stall::Stall {
+                duration_s: a.duration_s.unwrap_or(8.0),
             },
             cfg,
         )?,
@@ -624,6 +638,7 @@ fn with_scenario_file(a: &RunArgs) -> Result<RunArgs, Box<dyn std::error::Error>
     a.mission = f.mission.or(a.mission);
     a.from_kmh = f.from_kmh.or(a.from_kmh);
     a.duration_s = f.duration_s.or(a.duration_s);
+    a.pedal_pct = f.pedal_pct.or(a.pedal_pct);
     a.inputs = f.inputs.or(a.inputs);
     Ok(a)
 }

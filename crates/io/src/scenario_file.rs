@@ -29,6 +29,7 @@ pub struct ScenarioFile {
     pub from_kmh: Option<f64>,
     pub to_kmh: Option<f64>,
     pub duration_s: Option<f64>,
+    pub pedal_pct: Option<f64>,
     pub inputs: Option<PathBuf>,
     pub gear: Option<usize>,
     pub max_slip_s: Option<f64>,

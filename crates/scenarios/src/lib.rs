@@ -4,7 +4,9 @@
 //! scripted manoeuvres), each answered by driving the same assembled vehicle through a
 //! prescribed test and reducing what it recorded:
 //!
-//! * [`wot`] — full-throttle acceleration: 0→30/50/80 km/h, elasticity, distances, top speed;
+//! * [`wot`] — full-throttle (or any fixed pedal) acceleration: 0→30/50/80 km/h, elasticity,
+//!   distances, top speed;
+//! * [`stall`] — the torque-converter stall test, against its closed form;
 //! * [`gradeability`] — the steepest grade per gear from the tractive force (closed form), and
 //!   startability, the steepest grade the vehicle starts on (simulated);
 //! * [`cruise`] — constant speed on a constant grade: steady fuel, gear, operating point;
@@ -19,6 +21,7 @@ pub mod coastdown;
 pub mod cruise;
 pub mod gradeability;
 pub mod scripted;
+pub mod stall;
 pub mod wot;
 
 use drivelab_core::signal::Override;
@@ -47,7 +50,11 @@ pub const SCENARIOS: &[(&str, &str)] = &[
     ("drive-cycle", "drive a time-based cycle (the default)"),
     (
         "wot",
-        "full-throttle acceleration: 0-30/50/80 km/h, elasticity, distances, top speed",
+        "full-throttle (--pedal-pct: any pedal) acceleration: 0-30/50/80 km/h, elasticity, distances, top speed",
+    ),
+    (
+        "stall",
+        "torque-converter stall test: brakes on, full throttle; stall speed and torque against the closed form",
     ),
     (
         "gradeability",

@@ -25,6 +25,8 @@ pub struct Wot {
     pub from_kmh: f64,
     /// Length of the run, s.
     pub duration_s: f64,
+    /// Accelerator pedal held, % (100: wide open; less: a part-throttle acceleration).
+    pub pedal_pct: f64,
 }
 
 impl Default for Wot {
@@ -32,6 +34,7 @@ impl Default for Wot {
         Self {
             from_kmh: 0.0,
             duration_s: 150.0,
+            pedal_pct: 100.0,
         }
     }
 }
@@ -83,6 +86,13 @@ pub fn run(params: &VehicleParams, s: &Wot, base: &RunConfig) -> Result<Outcome,
             "a run of 30 to 3600 s",
         ));
     }
+    if !(s.pedal_pct > 0.0 && s.pedal_pct <= 100.0) {
+        return Err(CoreError::param(
+            "pedal-pct",
+            s.pedal_pct,
+            "an accelerator pedal in (0, 100] %",
+        ));
+    }
     let cycle = constant_cycle("wot", 250.0 * KMH_TO_MPS, 0.0, s.duration_s)?;
     let mut cfg = base.clone();
     cfg.record_hz = cfg.record_hz.max(50.0).min(1.0 / cfg.step_s);
@@ -98,7 +108,7 @@ pub fn run(params: &VehicleParams, s: &Wot, base: &RunConfig) -> Result<Outcome,
         .collect(),
     );
     let overrides = [
-        ("Driver_AccelPedal_pct", Override::Constant(100.0)),
+        ("Driver_AccelPedal_pct", Override::Constant(s.pedal_pct)),
         ("Driver_BrakePedal_pct", Override::Constant(0.0)),
     ];
     let mut sim = simulation(params, cycle.clone(), &cfg, &overrides)?;
@@ -125,6 +135,7 @@ pub fn run(params: &VehicleParams, s: &Wot, base: &RunConfig) -> Result<Outcome,
     let section = json!({
         "from_kmh": s.from_kmh,
         "duration_s": s.duration_s,
+        "pedal_pct": s.pedal_pct,
         "t_0_30_s": if from_rest { at(30.0).map(r6) } else { None },
         "t_0_50_s": if from_rest { at(50.0).map(r6) } else { None },
         "t_0_80_s": if from_rest { at(80.0).map(r6) } else { None },
