@@ -1,8 +1,10 @@
 //! # drivelab-report
 //!
 //! Self-contained HTML reports of one or more runs: the summary table (runs side by side with
-//! deltas to the first), time charts (speed vs target, engine speed, gear, engine torque,
-//! clutch state, fuel rate) with runs overlaid, the engine operating points on the BSFC map,
+//! deltas to the first), time charts (speed vs target, engine speed, gear, acceleration,
+//! engine torque, clutch state, fuel rate; converter, shift phase and drive shaft where the
+//! vehicle has them) with runs overlaid and every shift marked on the time axis (a line at its
+//! start in the run's colour: solid up, dashed down), the engine operating points on the BSFC map,
 //! and the energy audit as a chart.
 //!
 //! **Key design decision:** the page is one file with everything inside — the data as JSON,
@@ -40,6 +42,7 @@ const CHARTS: &[(&str, &str, &str)] = &[
     ("Vehicle speed", "Vehicle_Speed_kmh", "km/h"),
     ("Engine speed", "Engine_Speed_rpm", "rpm"),
     ("Gear", "Gearbox_Gear_1", "-"),
+    ("Vehicle acceleration", "Vehicle_Accel_mps2", "m/s²"),
     ("Engine torque", "Engine_Torque_Nm", "N·m"),
     (
         "Clutch state (0 open, 1 slipping, 2 locked)",
@@ -47,6 +50,17 @@ const CHARTS: &[(&str, &str, &str)] = &[
         "-",
     ),
     ("Fuel rate", "Engine_FuelRate_gps", "g/s"),
+    (
+        "Torque converter speed ratio (automatics)",
+        "TorqueConverter_SpeedRatio_1",
+        "-",
+    ),
+    (
+        "Shift phase (automatics: 1 fill, 2 torque, 3 inertia, 4 release, 5 apply)",
+        "Tcu_ShiftPhase_1",
+        "-",
+    ),
+    ("Drive shaft torque", "DriveShaft_Torque_Nm", "N·m"),
     ("Battery state of charge (hybrids)", "Battery_Soc_pct", "%"),
     ("Machine torque (hybrids)", "Em_Torque_Nm", "N·m"),
     (
@@ -68,6 +82,9 @@ const AUDIT: &[(&str, &str)] = &[
     ("gearbox", "gearbox"),
     ("final_drive", "axle"),
     ("retarder", "retarder"),
+    ("torque_converter", "torque converter"),
+    ("shift_elements", "shift elements"),
+    ("drive_shaft", "drive shaft"),
     ("brakes", "brakes"),
     ("aero", "aero"),
     ("rolling", "rolling"),
@@ -259,6 +276,7 @@ pub fn render(runs: &[RunData]) -> String {
         "bsfc": runs.iter().find_map(|r| r.vehicle.as_ref().and_then(bsfc_map)),
         "points": runs.iter().map(|r| json!({"run": r.name, "points": operating_points(r)})).collect::<Vec<_>>(),
         "audit": audit,
+        "shifts": runs.iter().map(|r| json!({"run": r.name, "shifts": shift_marks(&r.summary)})).collect::<Vec<_>>(),
     });
     let data = payload.to_string().replace("</", "<\\/");
     let title = runs
@@ -270,6 +288,19 @@ pub fn render(runs: &[RunData]) -> String {
         .replace("{{UPLOT_CSS}}", UPLOT_CSS)
         .replace("{{UPLOT_JS}}", UPLOT_JS)
         .replace("{{DATA}}", &data)
+}
+
+/// Each shift of a run's summary as `[start_s, up]`, for the markers on the time axis.
+fn shift_marks(summary: &Value) -> Value {
+    summary["shifts"]["per_shift"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|s| json!([s["start_s"], s["up"]]))
+                .collect::<Vec<_>>()
+        })
+        .map(Value::Array)
+        .unwrap_or_else(|| json!([]))
 }
 
 fn html_escape(s: &str) -> String {

@@ -99,6 +99,7 @@ pub fn run(params: &VehicleParams, s: &Wot, base: &RunConfig) -> Result<Outcome,
     cfg.record = Record::Signals(
         [
             "Vehicle_Speed_kmh",
+            "Vehicle_Accel_mps2",
             "Vehicle_Distance_m",
             "Engine_Speed_rpm",
             "Gearbox_Gear_1",

@@ -52,6 +52,21 @@ function plot(el, title, series, data, opts = {}) {
   }, data, el);
 }
 const COLORS = ["#1565c0", "#c62828", "#2e7d32", "#ef6c00", "#6a1b9a", "#00838f"];
+// A uPlot draw hook marking shifts on the time axis: a line at each shift's start (solid up,
+// dashed down), from a summary's `shifts.per_shift`.
+function shiftMarks(perShift, color = "#555") {
+  return (u) => {
+    const g = u.ctx, top = u.bbox.top, h = u.bbox.height;
+    g.save(); g.lineWidth = 1; g.strokeStyle = color; g.globalAlpha = 0.45;
+    (perShift || []).forEach((s) => {
+      const x = u.valToPos(s.start_s, "x", true);
+      if (x < u.bbox.left || x > u.bbox.left + u.bbox.width) return;
+      g.setLineDash(s.up ? [] : [4, 3]);
+      g.beginPath(); g.moveTo(x, top); g.lineTo(x, top + h); g.stroke();
+    });
+    g.restore();
+  };
+}
 
 // ---------------------------------------------------------------- vehicles
 async function pageVehicles(name) {
@@ -385,7 +400,7 @@ async function pageRunDetail(id) {
     <div class="card"><h2>Energy audit</h2><canvas id="audit" width="640" height="340"></canvas></div>
     <div class="card"><h2>Engine operating points on the BSFC map</h2><canvas class="map" id="opmap" width="640" height="340"></canvas></div>
     <div class="card"><h2>Signals</h2><div class="row"><select id="sig" multiple size="6">${(d.signals || []).map((s) => `<option ${["Vehicle_Speed_kmh", "Cycle_TargetSpeed_kmh"].includes(s) ? "selected" : ""}>${esc(s)}</option>`).join("")}</select>
-      <button id="plotsig">Plot</button><span>drag to zoom, double-click to reset</span></div><div id="sigplot"></div></div></div></div>`);
+      <button id="plotsig">Plot</button><span>drag to zoom, double-click to reset; shifts marked (solid up, dashed down)</span></div><div id="sigplot"></div></div></div></div>`);
   auditChart($("#audit"), d.summary.energy_kwh);
   api(`/api/runs/${r.id}/trace?signals=Engine_Speed_rpm,Engine_Torque_Nm&max_points=4000`)
     .then((t) => drawBsfc($("#opmap"), d.vehicle_maps || {}, t.time.map((_, i) => [t.series[0][i], t.series[1][i]])))
@@ -396,7 +411,7 @@ async function pageRunDetail(id) {
     const full = await api(`/api/runs/${r.id}/trace?signals=${names.join(",")}&max_points=2000`);
     let u = plot($("#sigplot"), `${full.samples_in_run} samples, drawn ${full.time.length}`, names.map((n, k) => ({ label: n, stroke: COLORS[k % COLORS.length] })), [full.time, ...full.series], {
       height: 340,
-      hooks: { setSelect: [async (u) => {
+      hooks: { draw: [shiftMarks(((d.summary || {}).shifts || {}).per_shift)], setSelect: [async (u) => {
         if (u.select.width < 2) return;
         const from = u.posToVal(u.select.left, "x"), to = u.posToVal(u.select.left + u.select.width, "x");
         const w = await api(`/api/runs/${r.id}/trace?signals=${names.join(",")}&from=${from}&to=${to}&max_points=2000`);
