@@ -92,6 +92,7 @@ mod tests {
             },
             energy_residual_pct: 0.0,
             operating_points: OperatingPoints::default(),
+            shifts: Default::default(),
             hybrid: None,
         }
     }

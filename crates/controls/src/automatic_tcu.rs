@@ -30,6 +30,7 @@
 //! * **power-on downshift**: the off-going drops to a slipping pressure and lets the engine
 //!   run the input up to the new gear's speed while the on-coming fills; at synchronism the
 //!   on-coming applies and the off-going releases.
+//!
 //! A shift that does not complete within `max_shift_time_s` finishes hard (full pressure on,
 //! off released) — reported by the shift-phase signal like any other.
 //!
@@ -296,6 +297,9 @@ pub struct AutomaticTcu {
     locked: bool,
     /// Whether the kick-down switch is closed.
     kicked: bool,
+    /// Whether the TCU has run: on its first step it takes the gear it finds engaged (a
+    /// vehicle started rolling in gear).
+    started: bool,
     cmds: Vec<f64>,
     ids: Option<Ids>,
     element_ids: Vec<SignalId>,
@@ -445,7 +449,8 @@ impl AutomaticTcuParams {
                 format!("a gear from 1 to {n}"),
             ));
         }
-        if !(self.unlock_speed_rpm < self.lockup_speed_rpm) || self.unlock_speed_rpm < 0.0 {
+        let below = self.unlock_speed_rpm < self.lockup_speed_rpm;
+        if !below || self.unlock_speed_rpm < 0.0 {
             return Err(CoreError::param(
                 "automatic_tcu.unlock_speed_rpm",
                 self.unlock_speed_rpm,
@@ -509,6 +514,7 @@ impl AutomaticTcuParams {
             since_shift: f64::INFINITY,
             locked: false,
             kicked: false,
+            started: false,
             cmds,
             ids: None,
             element_ids: Vec::new(),
@@ -817,6 +823,13 @@ impl Controller for AutomaticTcu {
         let engaged = bus.get(id.gear).round().max(0.0) as usize;
         let torque = bus.get(id.engine_torque);
         let n = self.ratios.len();
+        if !self.started {
+            self.started = true;
+            if (1..=n).contains(&engaged) && engaged != self.gear {
+                self.gear = engaged;
+                self.set_gear_cmds(engaged);
+            }
+        }
         let mut limit = NO_LIMIT;
         let mut phase_code = 0.0;
         let was = self.kicked;
@@ -832,35 +845,32 @@ impl Controller for AutomaticTcu {
             (true, true) => Kick::Held,
             _ => Kick::Off,
         };
-        match self.shift {
-            None => {
-                let want = if bus.is_overridden(id.gear_cmd) {
-                    ((bus.get(id.gear_cmd).max(1.0) + 0.5) as usize).min(n)
-                } else {
-                    self.decide(self.gear, v_kmh, pedal, w_in, w_out, torque, kick)
-                };
-                if want != self.gear {
-                    let power_on_down = want < self.gear && pedal > 5.0 && torque > 0.0;
-                    self.shift = Some(Shift {
-                        from: self.gear,
-                        to: want,
-                        phase: Phase::Fill,
-                        t: 0.0,
-                        total: 0.0,
-                        power_on_down,
-                        off_torque0: 0.0,
-                        torque_limit: if want > self.gear && torque > 0.0 {
-                            torque * (1.0 - self.p.torque_reduction_pct / 100.0)
-                        } else {
-                            NO_LIMIT
-                        },
-                    });
-                    self.since_shift = 0.0;
-                } else {
-                    self.set_gear_cmds(self.gear);
-                }
+        if self.shift.is_none() {
+            let want = if bus.is_overridden(id.gear_cmd) {
+                ((bus.get(id.gear_cmd).max(1.0) + 0.5) as usize).min(n)
+            } else {
+                self.decide(self.gear, v_kmh, pedal, w_in, w_out, torque, kick)
+            };
+            if want != self.gear {
+                let power_on_down = want < self.gear && pedal > 5.0 && torque > 0.0;
+                self.shift = Some(Shift {
+                    from: self.gear,
+                    to: want,
+                    phase: Phase::Fill,
+                    t: 0.0,
+                    total: 0.0,
+                    power_on_down,
+                    off_torque0: 0.0,
+                    torque_limit: if want > self.gear && torque > 0.0 {
+                        torque * (1.0 - self.p.torque_reduction_pct / 100.0)
+                    } else {
+                        NO_LIMIT
+                    },
+                });
+                self.since_shift = 0.0;
+            } else {
+                self.set_gear_cmds(self.gear);
             }
-            Some(_) => {}
         }
         for (t, &sid) in self
             .element_torques

@@ -263,38 +263,76 @@ fn missing_pt1_comes_from_the_declaration_table() {
     assert!(imp.notes.iter().any(|n| n.contains("PT1.csv")));
 }
 
-/// Torque-converter gearboxes are read (the converter file too), and the import says why it
-/// stops rather than drive a different gearbox.
+/// The VECTO AT demo bus imports as a converter, an automatic and its polygons: the `.vtcc`
+/// (which stops at ν = 0.7) closed to ν = 1 and continued with VECTO's default drag curve,
+/// the converter gear and its locked twin one gear, the polygons as the shift rule.
 #[test]
-fn automatic_gearbox_is_refused_with_the_reason() {
+fn automatic_gearbox_imports_as_converter_gearbox_and_polygons() {
+    let job = generic("AT-TC Demo Vehicle").join("AT Bus Demo.vecto");
+    let imp = import_job(&job, &opts("citybus_heavy_urban", "at")).unwrap();
+    let p = &imp.params;
+    assert!(p.gearbox.is_none() && p.clutch.is_none() && p.tcu.is_none());
+    let tc = p.torque_converter.as_ref().unwrap();
+    assert_eq!(&tc.speed_ratio[..3], &[0.0, 0.1, 0.2]);
+    let one = tc.speed_ratio.iter().position(|&n| n == 1.0).unwrap();
+    assert_eq!((tc.torque_ratio[one], tc.input_torque_nm[one]), (1.0, 0.0));
+    assert_eq!(tc.speed_ratio[one - 1], 0.7);
+    assert_eq!(*tc.speed_ratio.last().unwrap(), 11.0);
+    assert_eq!(
+        (tc.reference_speed_rpm, tc.pump_inertia_kgm2),
+        (1000.0, 0.5)
+    );
+    let gb = p.automatic_gearbox.as_ref().unwrap();
+    assert_eq!(gb.ratios, vec![3.0, 1.0, 0.8]);
+    assert_eq!(gb.efficiencies, vec![0.96, 0.98, 0.96]);
+    let tcu = p.automatic_tcu.as_ref().unwrap();
+    let poly = tcu.polygons.as_ref().unwrap();
+    assert_eq!(poly.upshift_rpm, vec![800.0; 3]);
+    assert_eq!(tcu.lockup_speed_rpm, 800.0);
+    assert!(!tcu.kickdown);
+    assert!(imp.notes.iter().any(|n| n.contains("DefaultTC.vtcc")));
+    assert_eq!(p.final_drive.ratio, 6.2);
+}
+
+/// A converter file that does not start at stall is refused through the vehicle's check; a
+/// broken one with its line; an automatic with gear loss maps with the reason.
+#[test]
+fn bad_converter_files_are_refused_with_file_and_line() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/vecto-source/DefaultTC.vtcc");
+    let default_tc = drivelab_io::vecto::table::decode(&std::fs::read(&src).unwrap());
+    let at = |tc: String| {
+        let tmp = broken_copy("AT-TC Demo Vehicle", "TorqueConverter.vtcc", move |_| {
+            tc.clone()
+        });
+        let job = tmp.path().join("AT Bus Demo.vecto");
+        import_job(&job, &opts("citybus_heavy_urban", "t"))
+            .unwrap_err()
+            .to_string()
+    };
+    // VECTO's DefaultTC.vtcc is only the coasting part (ν ≥ 1): no converter by itself.
+    let e = at(default_tc.clone());
+    assert!(e.contains("torque_converter.speed_ratio"), "{e}");
+    let e = at("nue,mue,MP1000\n0,2,300\n0.5,1.5,250\n0.4,1.2,200\n1,1,0\n".into());
+    assert!(
+        e.contains("TorqueConverter.vtcc:4:") && e.contains("increase"),
+        "{e}"
+    );
+    let tc = curves::read_vtcc(&default_tc, "DefaultTC.vtcc").unwrap();
+    assert_eq!(tc.speed_ratio[0], 1.0);
+    // An automatic whose gears have loss maps: drivelab's takes efficiencies.
     let tmp = broken_copy("40t Long Haul Truck", "40t_Long_Haul_Truck.vgbx", |t| {
         t.replacen("\"GearboxType\": \"AMT\"", "\"GearboxType\": \"AT\"", 1)
             .replacen("\"Enabled\": false", "\"Enabled\": true", 1)
             .replacen("\"File\": \"<NOFILE>\"", "\"File\": \"DefaultTC.vtcc\"", 1)
     });
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/vecto-source/DefaultTC.vtcc");
     std::fs::copy(&src, tmp.path().join("DefaultTC.vtcc")).unwrap();
-    let job = tmp.path().join("40t_Long_Haul_Truck.vecto");
-    let e = import_job(&job, &opts("long_haul", "t"))
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("torque converter") && e.contains("vgbx"), "{e}");
-    // A broken converter file is reported first, with its line.
-    std::fs::write(
-        tmp.path().join("DefaultTC.vtcc"),
-        "nue,mue,MP1000\n1,1,0\n0.9,1,5\n",
+    let e = import_job(
+        &tmp.path().join("40t_Long_Haul_Truck.vecto"),
+        &opts("long_haul", "t"),
     )
-    .unwrap();
-    let e = import_job(&job, &opts("long_haul", "t"))
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("DefaultTC.vtcc:3:"), "{e}");
-    let tc = curves::read_vtcc(
-        &drivelab_io::vecto::table::decode(&std::fs::read(&src).unwrap()),
-        "DefaultTC.vtcc",
-    )
-    .unwrap();
-    assert_eq!(tc.speed_ratio[0], 1.0);
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("vgbx") && e.contains("loss maps"), "{e}");
 }
 
 mod mutated {

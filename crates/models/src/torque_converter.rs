@@ -149,8 +149,8 @@ impl TorqueConverterParams {
             ));
         }
         for i in 1..n {
-            if !(self.speed_ratio[i] > self.speed_ratio[i - 1]) || !self.speed_ratio[i].is_finite()
-            {
+            let rising = self.speed_ratio[i] > self.speed_ratio[i - 1];
+            if !rising || !self.speed_ratio[i].is_finite() {
                 return Err(CoreError::param(
                     format!("torque_converter.speed_ratio[{i}]"),
                     self.speed_ratio[i],

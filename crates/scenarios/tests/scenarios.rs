@@ -3,7 +3,7 @@
 use drivelab_analysis::energy_audit;
 use drivelab_core::table::{Extrapolation, Table1D};
 use drivelab_core::units::{RadPerSec, KMH_TO_MPS};
-use drivelab_scenarios::{coastdown, cruise, gradeability, scripted, wot, Outcome};
+use drivelab_scenarios::{coastdown, cruise, gradeability, scripted, stall, wot, Outcome};
 use drivelab_sim::{RunConfig, Vehicle, VehicleParams};
 
 fn bus() -> VehicleParams {
@@ -96,8 +96,8 @@ fn per_gear_limit_balances_the_forces() {
     let l = gradeability::max_grades(&v)[2];
     let c = v.chassis();
     let w = RadPerSec::from_rpm(l.engine_rpm);
-    let ratio = p.gearbox.ratios[2] * p.final_drive.ratio;
-    let eta = p.gearbox.efficiencies[2] * p.final_drive.efficiency;
+    let ratio = p.gearbox.as_ref().unwrap().ratios[2] * p.final_drive.ratio;
+    let eta = p.gearbox.as_ref().unwrap().efficiencies[2] * p.final_drive.efficiency;
     let speed = l.speed_kmh * KMH_TO_MPS;
     let trac = (v.params.engine.build().unwrap().max_torque(w) - v.aux_torque(w)).0 * ratio * eta
         / v.wheel_radius()
@@ -117,15 +117,16 @@ fn wot_top_speed_matches_the_power_balance() {
         &wot::Wot {
             from_kmh: 0.0,
             duration_s: 400.0,
+            pedal_pct: 100.0,
         },
         &RunConfig::default(),
     )
     .unwrap();
     let v = Vehicle::build(&p).unwrap();
     let c = v.chassis();
-    let top = p.gearbox.ratios.len();
-    let ratio = p.gearbox.ratios[top - 1] * p.final_drive.ratio;
-    let eta = p.gearbox.efficiencies[top - 1] * p.final_drive.efficiency;
+    let top = p.gearbox.as_ref().unwrap().ratios.len();
+    let ratio = p.gearbox.as_ref().unwrap().ratios[top - 1] * p.final_drive.ratio;
+    let eta = p.gearbox.as_ref().unwrap().efficiencies[top - 1] * p.final_drive.efficiency;
     let r = v.wheel_radius();
     let excess = |s: f64| {
         let w = RadPerSec(s / r * ratio);
@@ -190,7 +191,7 @@ fn cruise_power_balance_and_grade_cost() {
     let road = c.mass_kg * c.gravity_mps2 * (a.sin() + c.rolling_coeff * a.cos())
         + 0.5 * c.air_density_kg_per_m3 * c.cda_m2 * s * s;
     let g = num(&hill, "gear") as usize;
-    let eta = p.gearbox.efficiencies[g - 1] * p.final_drive.efficiency;
+    let eta = p.gearbox.as_ref().unwrap().efficiencies[g - 1] * p.final_drive.efficiency;
     let w = RadPerSec::from_rpm(num(&hill, "engine_rpm"));
     let p_engine = num(&hill, "engine_torque_nm") * w.0;
     let expected = road * s / eta + p.auxiliaries.power_w;
@@ -270,4 +271,99 @@ fn scripted_manual_upshift() {
         "load back on: the bus accelerates in 4th"
     );
     audit_closes(&o);
+}
+
+fn automatic(name: &str) -> VehicleParams {
+    let text = match name {
+        "city-bus-at6" => include_str!("../../../data/presets/city-bus-at6.toml"),
+        _ => include_str!("../../../data/presets/city-bus-at.toml"),
+    };
+    toml::from_str(text).unwrap()
+}
+
+/// Stall: the simulated engine speed with the turbine held is the closed form's — where the
+/// pump's torque at `ν = 0`, `MP(0)·(ω/ω_ref)²`, equals the net full-load torque — within
+/// 0.5 %, the turbine torque `TR(0)` times the pump's, and the brakes hold the bus.
+#[test]
+fn stall_speed_matches_the_closed_form() {
+    for name in ["city-bus-at6", "city-bus-at"] {
+        let p = automatic(name);
+        let o = stall::run(&p, &stall::Stall::default(), &RunConfig::default()).unwrap();
+        let (rpm, cf) = (num(&o, "engine_rpm"), num(&o, "closed_form_engine_rpm"));
+        assert!((rpm - cf).abs() < 0.005 * cf, "{name}: {rpm} vs {cf} rpm");
+        let tr0 = p.torque_converter.as_ref().unwrap().torque_ratio[0];
+        let (pump, turbine) = (num(&o, "pump_torque_nm"), num(&o, "turbine_torque_nm"));
+        assert!(
+            (turbine - tr0 * pump).abs() < 1e-3 * turbine,
+            "{name}: {turbine} vs {tr0}·{pump}"
+        );
+        assert!(num(&o, "max_creep_kmh") < 0.01, "{name}: the bus crept");
+        // Net full load at the stall speed is what the pump takes.
+        let v = Vehicle::build(&p).unwrap();
+        let engine = p.engine.build().unwrap();
+        let w = RadPerSec(cf * std::f64::consts::PI / 30.0);
+        let net = (engine.max_torque(w) - v.aux_torque(w)).0;
+        assert!((net - num(&o, "closed_form_pump_torque_nm")).abs() < 1e-4 * net);
+        audit_closes(&o);
+    }
+    // A vehicle without a converter has no stall test.
+    let e = stall::run(&bus(), &stall::Stall::default(), &RunConfig::default()).unwrap_err();
+    assert!(e.to_string().contains("torque converter"), "{e}");
+}
+
+/// Seed 001's study: from rest at 100 % accelerator the automatic shifts up later (at a
+/// higher vehicle speed) and at a higher engine speed, with a harder shift impact, than at
+/// 50 % — and climbs the gears sooner in time.
+#[test]
+fn full_throttle_shifts_later_higher_and_harder_than_half_throttle() {
+    let p = automatic("city-bus-at6");
+    let run = |pedal: f64| {
+        let o = wot::run(
+            &p,
+            &wot::Wot {
+                from_kmh: 0.0,
+                duration_s: 40.0,
+                pedal_pct: pedal,
+            },
+            &RunConfig::default(),
+        )
+        .unwrap();
+        drivelab_analysis::shifts::ShiftSummary::of(&o.run.shifts)
+    };
+    let (full, half) = (run(100.0), run(50.0));
+    assert!(
+        full.upshifts >= 4 && half.upshifts >= 3,
+        "{full:?} {half:?}"
+    );
+    assert!(full.mean_upshift_rpm > half.mean_upshift_rpm + 300.0);
+    assert!(full.mean_upshift_kmh > half.mean_upshift_kmh);
+    assert!(full.max_jerk_mps3 > half.max_jerk_mps3);
+    assert!(full.friction_energy_j > half.friction_energy_j);
+    for k in 0..3 {
+        let (f, h) = (&full.per_shift[k], &half.per_shift[k]);
+        assert_eq!((f.from_gear, h.from_gear), (k as u32 + 1, k as u32 + 1));
+        assert!(f.speed_kmh > h.speed_kmh && f.engine_rpm > h.engine_rpm);
+        assert!(
+            f.start_s < h.start_s,
+            "gear {} sooner at full throttle",
+            k + 2
+        );
+    }
+}
+
+/// WOT refuses a pedal outside (0, 100] %.
+#[test]
+fn wot_pedal_must_be_a_pedal() {
+    for bad in [0.0, -5.0, 120.0, f64::NAN] {
+        let e = wot::run(
+            &bus(),
+            &wot::Wot {
+                pedal_pct: bad,
+                ..wot::Wot::default()
+            },
+            &RunConfig::default(),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("pedal"), "{e}");
+    }
 }

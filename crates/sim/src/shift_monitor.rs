@@ -6,6 +6,7 @@
 //! * **Stepped** (AMT, manual): from the step the gear command leaves the engaged gear to the
 //!   step the new gear is engaged with the clutch locked again (or, below `STOPPING_KMH`,
 //!   engaged: the clutch then stays open for the stop).
+//!
 //! A change from or to neutral (a launch, a stop) is not a shift. A shift still open after
 //! `MAX_SHIFT_S` is closed there (a vehicle that stopped mid-shift).
 //!

@@ -323,7 +323,9 @@ macro_rules! plant {
     };
 }
 
-/// A vehicle's components in step order, typed by the kind of transmission.
+/// A vehicle's components in step order, typed by the kind of transmission (built once per
+/// vehicle: the variants' sizes do not matter).
+#[allow(clippy::large_enum_variant)]
 enum Components {
     Amt(AmtSet),
     At(AtSet),

@@ -60,10 +60,10 @@ fn neutral_coast_down_follows_the_tan_atan_law() {
 fn gradeability_limit_matches_the_tractive_force() {
     let p = common::city_bus();
     let w_e = 1500.0 * RPM_TO_RADPS;
-    let ratio = p.gearbox.ratios[0] * p.final_drive.ratio;
+    let ratio = p.gearbox.as_ref().unwrap().ratios[0] * p.final_drive.ratio;
     let r = p.wheels.radius_m;
     let v_ms = w_e / ratio * r;
-    let eta = p.gearbox.efficiencies[0] * p.final_drive.efficiency;
+    let eta = p.gearbox.as_ref().unwrap().efficiencies[0] * p.final_drive.efficiency;
     let t_max = 1161.0;
     let t_aux = p.auxiliaries.power_w / w_e;
     let c = &p.chassis;
@@ -203,7 +203,7 @@ fn loss_maps_reproduce_constant_efficiencies() {
     use drivelab_sim::{RunConfig, Simulation};
     let eff = common::city_bus();
     let mut map = eff.clone();
-    let gb = &mut map.gearbox;
+    let gb = map.gearbox.as_mut().unwrap();
     gb.gear_loss_maps.clear();
     for (g, e) in gb.efficiencies.iter().enumerate() {
         let torque = vec![-3000.0, 0.0, 3000.0];

@@ -97,7 +97,7 @@ proptest! {
         p.chassis.cda_m2 = cda;
         p.chassis.rolling_coeff = f;
         p.final_drive.ratio = fd;
-        p.clutch.max_torque_nm = clutch;
+        p.clutch.as_mut().unwrap().max_torque_nm = clutch;
         p.auxiliaries.power_w = aux;
         let cycle = drivelab_sim::DriveCycle::new("part", vec![0.0, 5.0, 25.0, 45.0, 60.0, 80.0], vec![0.0, 0.0, 8.0, 8.0, 0.0, 0.0], vec![]).unwrap();
         let cfg = RunConfig { record: drivelab_sim::simulation::Record::All, ..RunConfig::default() };

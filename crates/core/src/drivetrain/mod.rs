@@ -641,62 +641,88 @@ impl Drivetrain {
     pub fn propagate_speed(&mut self, from: BodyId, w: f64) {
         let t = &self.topology;
         let n = t.bodies.len();
-        let mut known: Vec<Option<f64>> = vec![None; n];
-        known[from.0] = Some(w);
-        // Brakes that hold: their body is at rest.
+        // The rigid couplings as linear equations in the speeds, `Σ a·ω = rhs` (a planetary
+        // set ties three bodies at once, so this is a linear solve, not a walk along pairs).
+        let mut rows: Vec<(Vec<f64>, f64)> = Vec::new();
+        let unit = |k: usize, v: f64| {
+            let mut r = vec![0.0; n];
+            r[k] = 1.0;
+            (r, v)
+        };
+        let pair = |a: usize, b: usize, ratio: f64| {
+            let mut r = vec![0.0; n];
+            r[a] += 1.0;
+            r[b] -= ratio;
+            (r, 0.0)
+        };
+        rows.push(unit(from.0, w));
         for (fi, f) in t.frictions.iter().enumerate() {
-            if f.b.is_none() && self.inputs.frictions[fi].0 > 0.0 {
-                known[f.a.0] = Some(0.0);
+            if self.inputs.frictions[fi].0 > 0.0 {
+                rows.push(match f.b {
+                    // Brakes that hold: their body is at rest.
+                    None => unit(f.a.0, 0.0),
+                    Some(b) => pair(f.a.0, b.0, f.ratio),
+                });
             }
         }
-        loop {
-            let mut changed = false;
-            let pair = |a: usize, b: usize, ratio: f64, known: &mut Vec<Option<f64>>| match (
-                known[a], known[b],
-            ) {
-                (Some(x), None) => {
-                    known[b] = Some(x / ratio);
-                    true
-                }
-                (None, Some(y)) => {
-                    known[a] = Some(y * ratio);
-                    true
-                }
-                _ => false,
+        for (gi, g) in t.gears.iter().enumerate() {
+            let gi_ = self.inputs.gears[gi];
+            if gi_.engaged {
+                rows.push(pair(g.a.0, g.b.0, gi_.ratio));
+            }
+        }
+        for s in &t.springs {
+            rows.push(pair(s.a.0, s.b.0, 1.0));
+        }
+        for f in &t.fluids {
+            rows.push(pair(f.a.0, f.b.0, 1.0));
+        }
+        for p in &t.planetaries {
+            let mut r = vec![0.0; n];
+            r[p.sun.0] += 1.0;
+            r[p.ring.0] += p.k;
+            r[p.carrier.0] -= 1.0 + p.k;
+            rows.push((r, 0.0));
+        }
+        // Reduced row echelon form; a body is determined when its pivot row has no free
+        // column left in it.
+        let mut pivots: Vec<(usize, usize)> = Vec::new();
+        let mut row = 0;
+        for col in 0..n {
+            let Some(best) = (row..rows.len())
+                .filter(|&r| rows[r].0[col].abs() > 1e-12)
+                .max_by(|&x, &y| rows[x].0[col].abs().total_cmp(&rows[y].0[col].abs()))
+            else {
+                continue;
             };
-            for (gi, g) in t.gears.iter().enumerate() {
-                let gi_ = self.inputs.gears[gi];
-                if gi_.engaged {
-                    changed |= pair(g.a.0, g.b.0, gi_.ratio, &mut known);
+            rows.swap(row, best);
+            let p = rows[row].0[col];
+            rows[row].0.iter_mut().for_each(|x| *x /= p);
+            rows[row].1 /= p;
+            let pivot = rows[row].clone();
+            for (r, other) in rows.iter_mut().enumerate() {
+                let f = other.0[col];
+                if r != row && f != 0.0 {
+                    for (x, y) in other.0.iter_mut().zip(&pivot.0) {
+                        *x -= f * y;
+                    }
+                    other.1 -= f * pivot.1;
                 }
             }
-            for (fi, f) in t.frictions.iter().enumerate() {
-                if let (Some(b), true) = (f.b, self.inputs.frictions[fi].0 > 0.0) {
-                    changed |= pair(f.a.0, b.0, f.ratio, &mut known);
-                }
-            }
-            for s in &t.springs {
-                changed |= pair(s.a.0, s.b.0, 1.0, &mut known);
-            }
-            for f in &t.fluids {
-                changed |= pair(f.a.0, f.b.0, 1.0, &mut known);
-            }
-            for p in &t.planetaries {
-                let (s, r, c) = (known[p.sun.0], known[p.ring.0], known[p.carrier.0]);
-                let k = p.k;
-                let fill = match (s, r, c) {
-                    (Some(s), Some(r), None) => Some((p.carrier.0, (s + k * r) / (1.0 + k))),
-                    (Some(s), None, Some(c)) => Some((p.ring.0, ((1.0 + k) * c - s) / k)),
-                    (None, Some(r), Some(c)) => Some((p.sun.0, (1.0 + k) * c - k * r)),
-                    _ => None,
-                };
-                if let Some((b, v)) = fill {
-                    known[b] = Some(v);
-                    changed = true;
-                }
-            }
-            if !changed {
+            pivots.push((row, col));
+            row += 1;
+            if row == rows.len() {
                 break;
+            }
+        }
+        let is_pivot: Vec<bool> = (0..n)
+            .map(|c| pivots.iter().any(|&(_, pc)| pc == c))
+            .collect();
+        let mut known: Vec<Option<f64>> = vec![None; n];
+        for &(r, c) in &pivots {
+            let free = (0..n).any(|f| !is_pivot[f] && rows[r].0[f].abs() > 1e-9);
+            if !free {
+                known[c] = Some(rows[r].1);
             }
         }
         for (k, v) in known.iter().enumerate() {

@@ -11,6 +11,11 @@ pub fn city_bus() -> VehicleParams {
 
 /// A cycle from the repo's data folder (`time_s,speed_kmh`), read without the io crate.
 pub fn cycle(name: &str) -> DriveCycle {
+    cycle_head(name, f64::INFINITY)
+}
+
+/// The first `secs` of a cycle from the repo's data folder.
+pub fn cycle_head(name: &str, secs: f64) -> DriveCycle {
     let path = format!(
         "{}/../../data/cycles/{name}.csv",
         env!("CARGO_MANIFEST_DIR")
@@ -19,7 +24,11 @@ pub fn cycle(name: &str) -> DriveCycle {
     let (mut t, mut v) = (Vec::new(), Vec::new());
     for line in text.lines().skip(1) {
         let mut it = line.split(',');
-        t.push(it.next().unwrap().parse().unwrap());
+        let ti: f64 = it.next().unwrap().parse().unwrap();
+        if ti > secs {
+            break;
+        }
+        t.push(ti);
         v.push(it.next().unwrap().parse::<f64>().unwrap() / 3.6);
     }
     DriveCycle::new(name, t, v, vec![]).unwrap()
