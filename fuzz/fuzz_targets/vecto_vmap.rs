@@ -13,6 +13,6 @@ fuzz_target!(|data: &[u8]| {
             drag_nm: vec![-100.0, -100.0],
             pt1_s: None,
         };
-        let _ = fuel_map::grid(&points, "fuzz.vmap", &fld, "fuzz.vfld");
+        let _ = fuel_map::grid(&points, "fuzz.vmap", &fld, "fuzz.vfld", 600.0);
     }
 });
