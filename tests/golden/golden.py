@@ -108,6 +108,10 @@ def main():
                     f.write("\n")
                 print(f"froze {name}")
                 continue
+            if not os.path.exists(path):
+                failures += 1
+                print(f"MISSING {name}: no {os.path.relpath(path, ROOT)} (freeze it: golden.py freeze-missing)")
+                continue
             with open(path) as f:
                 want = json.load(f)
             d = differ(want["summary"], got["summary"], "summary") + differ(want["trace"], got["trace"], "trace")

@@ -49,7 +49,28 @@ impl CachedLagGain {
         }
         self.gain
     }
+
+    /// One exact lag step of `y` towards `u`, snapped onto `u` once within
+    /// [`SETTLE_TOL`] of it. Without the snap a lag decaying to zero creeps down through
+    /// subnormal numbers and then stays on the smallest one for ever, and every operation
+    /// on a subnormal costs some hundred cycles (a per-step cost for the whole run).
+    #[inline]
+    pub fn approach(&mut self, y: f64, u: f64, h: f64, tau: f64) -> f64 {
+        if y == u {
+            return u;
+        }
+        let next = y + self.get(h, tau) * (u - y);
+        if (u - next).abs() <= SETTLE_TOL * (1.0 + u.abs()) {
+            u
+        } else {
+            next
+        }
+    }
 }
+
+/// How close a lag's output must come to its input to be taken as settled on it
+/// ([`CachedLagGain::approach`]): relative to `1 + |u|`, far below any physical resolution.
+pub const SETTLE_TOL: f64 = 1e-12;
 
 /// One exact step of `τ·ẏ = u − y` with `u` constant over `h`.
 #[inline]
@@ -88,6 +109,39 @@ pub fn rk4_step<const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A lag released to zero settles on exactly zero — it never creeps through subnormal
+    /// numbers — and follows the exact lag until it is within the tolerance.
+    #[test]
+    fn a_released_lag_settles_on_its_input_without_subnormals() {
+        let (h, tau) = (1e-3, 0.05);
+        let mut g = CachedLagGain::default();
+        let (mut y, mut exact) = (1.0f64, 1.0f64);
+        let mut settled_at = None;
+        for k in 0..200_000 {
+            y = g.approach(y, 0.0, h, tau);
+            exact = first_order_step(exact, 0.0, h, tau);
+            assert!(y == 0.0 || y.is_normal(), "step {k}: {y:e} is subnormal");
+            if y == 0.0 {
+                settled_at.get_or_insert(k);
+            } else {
+                assert_eq!(y, exact, "step {k}: the lag left the exact update");
+            }
+        }
+        // e^{−t/τ} reaches 1e-12 at t = τ·ln(1e12) ≈ 1.38 s.
+        let k = settled_at.expect("the lag never settled") as f64;
+        assert!(
+            (k * h - tau * 1e12f64.ln()).abs() < 2.0 * h,
+            "settled at {} s",
+            k * h
+        );
+        // Towards a non-zero input it settles onto the input itself.
+        let mut y = 0.0;
+        for _ in 0..10_000 {
+            y = g.approach(y, 0.8, h, tau);
+        }
+        assert_eq!(y, 0.8);
+    }
 
     /// A first-order lag stepped at any step size equals the closed form `1 − e^{−t/τ}`.
     #[test]

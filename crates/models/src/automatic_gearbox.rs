@@ -789,9 +789,7 @@ impl Component for AutomaticGearboxComponent {
             let cmd = (s.bus().get(self.cmds[k]) * 0.01).clamp(0.0, 1.0);
             let tau = self.gb.tau;
             let e = &mut self.gb.elements[k];
-            if e.pressure != cmd {
-                e.pressure += e.gain.get(h, tau) * (cmd - e.pressure);
-            }
+            e.pressure = e.gain.approach(e.pressure, cmd, h, tau);
             let (kin, st) = self.gb.capacity(k, self.gb.elements[k].pressure);
             self.now[k].1 = kin;
             s.set_friction(self.elements[k], kin, st);

@@ -416,7 +416,7 @@ impl ElectricMachine {
             cmd.torque.0
         }
         .clamp(-gen, mot);
-        let mut t = st.torque + self.gain.get(h.0, self.tau) * (desired - st.torque);
+        let mut t = self.gain.approach(st.torque, desired, h.0, self.tau);
         // The DC bus's window: scale the torque back to the allowed power (one secant step on
         // the loss map is within a fraction of a percent; the power drawn is what results).
         let mut loss = self.loss.eval(w.0.abs(), t);

@@ -312,9 +312,9 @@ impl TorqueConverter {
     #[inline]
     pub fn lockup(&mut self, command: f64, h: f64) -> (f64, f64) {
         let c = command.clamp(0.0, 1.0);
-        if self.pressure != c {
-            self.pressure += self.lockup_gain.get(h, self.lockup_tau) * (c - self.pressure);
-        }
+        self.pressure = self
+            .lockup_gain
+            .approach(self.pressure, c, h, self.lockup_tau);
         let kin = self.pressure * self.lockup_max;
         (kin, kin * self.lockup_static)
     }

@@ -97,7 +97,11 @@ const AUDIT: &[(&str, &str)] = &[
     ("residual", "residual"),
 ];
 
-/// Flattens a JSON value into (dotted key, value) pairs.
+/// Longest list of records [`flatten`] spells out row by row.
+pub const LIST_ROWS: usize = 8;
+
+/// Flattens a JSON value into (dotted key, value) pairs (a list of more than [`LIST_ROWS`]
+/// records becomes one row counting them).
 pub fn flatten(v: &Value, prefix: &str) -> Vec<(String, Value)> {
     let key = |k: &str| {
         if prefix.is_empty() {
@@ -116,6 +120,12 @@ pub fn flatten(v: &Value, prefix: &str) -> Vec<(String, Value)> {
                     .collect::<Vec<_>>()
                     .join(", "),
             ),
+        )],
+        // A long list of records (every shift of a run) is one row in a table of metrics: the
+        // records themselves are in summary.json (and on the charts).
+        Value::Array(xs) if xs.len() > LIST_ROWS => vec![(
+            prefix.to_string(),
+            Value::String(format!("{} entries (in summary.json)", xs.len())),
         )],
         Value::Array(xs) => xs
             .iter()
@@ -352,5 +362,15 @@ mod tests {
         let f = flatten(&json!({"a": {"b": 1, "c": [1, 2]}, "d": [{"e": 3}]}), "");
         let keys: Vec<&str> = f.iter().map(|(k, _)| k.as_str()).collect();
         assert_eq!(keys, vec!["a.b", "a.c", "d.0.e"]);
+        let many: Vec<_> = (0..20).map(|i| json!({"gear": i})).collect();
+        let f = flatten(&json!({"shifts": {"count": 20, "per_shift": many}}), "");
+        assert_eq!(f.len(), 2);
+        assert_eq!(
+            f[1],
+            (
+                "shifts.per_shift".to_string(),
+                json!("20 entries (in summary.json)")
+            )
+        );
     }
 }

@@ -9,6 +9,8 @@
 //! ≈ 5290 s) by the time per iteration.
 //! `cargo bench -p drivelab-sim -- hybrid_truck` — the P2 hybrid truck over HD-UDDS (1060 s),
 //! and the same truck without its hybrid system.
+//! `cargo bench -p drivelab-sim -- automatic_bus` — the automatic buses `city-bus-at` (VECTO's
+//! AT demo bus) and `city-bus-at6` (6-speed planetary) over Manhattan.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use drivelab_sim::simulation::Record;
@@ -179,5 +181,33 @@ fn hybrid_bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(step, benches, mission_bench, hybrid_bench);
+/// The automatic buses over the whole Manhattan cycle at 1 ms (the general drivetrain solver:
+/// converter and lock-up, shift elements, planetary sets and drive shaft on `city-bus-at6`):
+/// 1089 s divided by the time per iteration is the real-time factor of the model alone.
+fn automatic_bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("automatic_bus");
+    g.sample_size(10);
+    for (name, text) in [
+        (
+            "city_bus_at_manhattan_1ms_default_signals_10hz",
+            include_str!("../../../data/presets/city-bus-at.toml"),
+        ),
+        (
+            "city_bus_at6_manhattan_1ms_default_signals_10hz",
+            include_str!("../../../data/presets/city-bus-at6.toml"),
+        ),
+    ] {
+        let p: VehicleParams = toml::from_str(text).unwrap();
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || Simulation::new(&p, manhattan(), &cfg()).unwrap(),
+                |s| s.run(),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(step, benches, mission_bench, hybrid_bench, automatic_bench);
 criterion_main!(step);

@@ -89,10 +89,12 @@ struct Block {
 
 #[derive(Debug, Clone, Default)]
 struct Entry {
-    structure: Vec<u8>,
+    structure: Vec<u64>,
     version: u64,
     cons: Vec<Con>,
     blocks: Vec<Block>,
+    /// Constraints the others imply (left out of every block): they carry nothing.
+    redundant: Vec<usize>,
     /// Last use (for the least-recently-used replacement).
     used: u64,
 }
@@ -121,7 +123,13 @@ pub struct GraphSolver {
     newly: Vec<bool>,
     gmode: Vec<GMode>,
     flips: Vec<u8>,
-    structure: Vec<u8>,
+    /// The modes packed two bits an item ([`GraphSolver::encode`]): a cache probe compares a
+    /// word or two.
+    structure: Vec<u64>,
+    /// Friction elements with capacity this step (the others are open and stay open).
+    active: Vec<usize>,
+    /// The entry the last step ended on (looked at first).
+    last_entry: usize,
     r: Vec<f64>,
     w_end: Vec<f64>,
     lambda: Vec<f64>,
@@ -156,7 +164,9 @@ impl GraphSolver {
             newly: vec![false; t.frictions.len()],
             gmode: vec![GMode::None; n],
             flips: vec![0; items],
-            structure: vec![0; items],
+            structure: vec![0; items.div_ceil(32).max(1)],
+            active: Vec::with_capacity(t.frictions.len()),
+            last_entry: 0,
             r: vec![0.0; n],
             w_end: vec![0.0; n],
             lambda: vec![0.0; t.gears.len() + t.frictions.len() + n + t.planetaries.len()],
@@ -205,54 +215,57 @@ impl GraphSolver {
         [g, f, b, p]
     }
 
-    /// Encodes the current modes as the structure vector.
+    /// Encodes the current modes as the structure vector: two bits an item (gears: 0 open,
+    /// 1 forwards, 2 backwards; frictions: 0 not stuck, 1/2 stuck forwards/backwards; bodies:
+    /// 1 pinned; planetary sets: 1/2 forwards/backwards; shafts: side of the gap + 1).
     fn encode(&mut self, t: &Topology, inp: &Inputs) {
+        #[inline(always)]
+        fn put(words: &mut [u64], i: usize, v: u8) {
+            words[i >> 5] |= u64::from(v) << ((i & 31) * 2);
+        }
         let [og, of, ob, op] = Self::offsets(t);
+        let w = &mut self.structure;
+        w.iter_mut().for_each(|x| *x = 0);
         for (gi, g) in inp.gears.iter().enumerate() {
-            self.structure[gi] = if !g.engaged {
-                0
-            } else if self.gear_fwd[gi] {
-                1
-            } else {
-                2
-            };
+            if g.engaged {
+                put(w, gi, if self.gear_fwd[gi] { 1 } else { 2 });
+            }
         }
-        for fi in 0..t.frictions.len() {
-            self.structure[og + fi] = match self.fmode[fi] {
-                FMode::Locked => {
-                    if self.fric_fwd[fi] {
-                        1
-                    } else {
-                        2
-                    }
-                }
-                _ => 0,
-            };
+        for &fi in &self.active {
+            if self.fmode[fi] == FMode::Locked {
+                put(w, og + fi, if self.fric_fwd[fi] { 1 } else { 2 });
+            }
         }
-        for k in 0..t.bodies.len() {
-            self.structure[of + k] = u8::from(self.gmode[k] == GMode::Pinned);
+        for (k, m) in self.gmode.iter().enumerate() {
+            if *m == GMode::Pinned {
+                put(w, of + k, 1);
+            }
         }
-        for pi in 0..t.planetaries.len() {
-            self.structure[ob + pi] = if self.planet_fwd[pi] { 1 } else { 2 };
+        for (pi, &fwd) in self.planet_fwd.iter().enumerate() {
+            put(w, ob + pi, if fwd { 1 } else { 2 });
         }
-        for si in 0..t.springs.len() {
-            self.structure[op + si] = (self.spring_state[si] + 1) as u8;
+        for (si, &st) in self.spring_state.iter().enumerate() {
+            put(w, op + si, (st + 1) as u8);
         }
     }
 
     /// The cache entry of the current structure (built if missing).
     fn entry(&mut self, t: &Topology, inp: &Inputs) -> usize {
         self.clock += 1;
-        if let Some(i) = self
-            .cache
-            .iter()
-            .position(|e| e.version == self.version && e.structure == self.structure)
-        {
+        let hit = |e: &Entry| e.version == self.version && e.structure == self.structure;
+        let last = self.last_entry;
+        let found = if self.cache.get(last).is_some_and(hit) {
+            Some(last)
+        } else {
+            self.cache.iter().position(hit)
+        };
+        if let Some(i) = found {
             self.cache[i].used = self.clock;
+            self.last_entry = i;
             return i;
         }
         let e = self.build(t, inp);
-        if self.cache.len() < CACHE {
+        self.last_entry = if self.cache.len() < CACHE {
             self.cache.push(e);
             self.cache.len() - 1
         } else {
@@ -264,7 +277,8 @@ impl GraphSolver {
                 .unwrap_or((0, &self.cache[0]));
             self.cache[i] = e;
             i
-        }
+        };
+        self.last_entry
     }
 
     /// Sparse row of `G` and column of `H` of a constraint: (body, g, h) entries.
@@ -400,7 +414,11 @@ impl GraphSolver {
         for b in &mut blocks {
             Self::factor(self, t, b, &entries, &spring_s);
         }
+        let redundant = (0..cons.len())
+            .filter(|ci| !blocks.iter().any(|b| b.cons.contains(ci)))
+            .collect();
         Entry {
+            redundant,
             structure: self.structure.clone(),
             version: self.version,
             cons,
@@ -492,9 +510,13 @@ impl GraphSolver {
             self.version += 1;
         }
         // Initial modes from the state at the start of the step.
+        self.active.clear();
         for (fi, f) in t.frictions.iter().enumerate() {
             let (kin, _) = inp.frictions[fi];
             self.newly[fi] = false;
+            if kin > 0.0 {
+                self.active.push(fi);
+            }
             self.fmode[fi] = if kin <= 0.0 {
                 FMode::Open
             } else if self.locked[fi] {
@@ -623,7 +645,8 @@ impl GraphSolver {
         if last {
             return changed;
         }
-        for (fi, f) in t.frictions.iter().enumerate() {
+        for &fi in &self.active {
+            let f = &t.frictions[fi];
             if let FMode::Slip(tq) = self.fmode[fi] {
                 let end_slip = self.w_end[f.a.0] - f.b.map_or(0.0, |b| f.ratio * self.w_end[b.0]);
                 if end_slip * sgn(tq) <= 0.0 && !self.newly[fi] {
@@ -681,7 +704,8 @@ impl GraphSolver {
                 self.r[k] += tq;
             }
         }
-        for (fi, f) in t.frictions.iter().enumerate() {
+        for &fi in &self.active {
+            let f = &t.frictions[fi];
             if let FMode::Slip(tq) = self.fmode[fi] {
                 self.r[f.a.0] -= tq;
                 if let Some(b) = f.b {
@@ -737,10 +761,8 @@ impl GraphSolver {
             }
         }
         // Redundant constraints carry nothing.
-        for (ci, _) in e.cons.iter().enumerate() {
-            if !e.blocks.iter().any(|b| b.cons.contains(&ci)) {
-                self.lambda[ci] = 0.0;
-            }
+        for &ci in &e.redundant {
+            self.lambda[ci] = 0.0;
         }
     }
 
@@ -796,7 +818,8 @@ impl GraphSolver {
                 }
             }
         }
-        for (fi, f) in t.frictions.iter().enumerate() {
+        for &fi in &self.active {
+            let f = &t.frictions[fi];
             let tin = match self.fmode[fi] {
                 FMode::Slip(tq) => tq,
                 FMode::Locked => out.frictions[fi].0,
@@ -855,7 +878,8 @@ impl GraphSolver {
             self.speed[k] = self.w_end[k];
         }
         // A stuck element has exactly zero slip; rounding must not creep.
-        for (fi, f) in t.frictions.iter().enumerate() {
+        for &fi in &self.active {
+            let f = &t.frictions[fi];
             if self.locked[fi] {
                 match f.b {
                     Some(b) if f.ratio == 1.0 => self.speed[f.a.0] = self.speed[b.0],
