@@ -134,6 +134,10 @@ impl CostFunction for Runner<'_> {
     }
 }
 
+/// Shortest cycle the procedure runs, s, and the least distance it must drive, m.
+const MIN_CYCLE_S: f64 = 300.0;
+const MIN_CYCLE_M: f64 = 1000.0;
+
 pub fn hils(a: &HilsArgs) -> Res {
     let mut params = vehicle_file::load_vehicle(&a.vehicle)?;
     let Some(hy) = params.hybrid.clone() else {
@@ -175,6 +179,17 @@ pub fn hils(a: &HilsArgs) -> Res {
         return Err(format!("--max-runs {}: expected at least 2", a.max_runs).into());
     }
     let cycle = cycle_csv::load_cycle(&a.cycle)?;
+    // The procedure judges cycle following and a charge balance over the cycle: a cycle that
+    // is too short or never moves the vehicle gives a verdict about nothing.
+    if cycle.duration() < MIN_CYCLE_S || cycle.distance() < MIN_CYCLE_M {
+        return Err(format!(
+            "--cycle {}: {:.0} s and {:.0} m; the HILS procedure needs a certification cycle of at least {MIN_CYCLE_S} s that drives at least {MIN_CYCLE_M} m (the WHVC: 1800 s, 20 km)",
+            a.cycle,
+            cycle.duration(),
+            cycle.distance()
+        )
+        .into());
+    }
     let mut cfg = RunConfig {
         step_s: a.step_ms * 1e-3,
         record: Record::Default,

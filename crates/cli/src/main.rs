@@ -210,7 +210,7 @@ struct RunArgs {
     cycle: String,
     /// drive-cycle: a distance-based mission (long_haul, citybus_urban, … or a CSV
     /// distance_m,speed_kmh,grade_pct,stop_s) instead of --cycle.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "cycle")]
     mission: Option<String>,
     /// cruise: speed, km/h.
     #[arg(long, default_value_t = 50.0)]
@@ -311,7 +311,26 @@ impl Default for RunArgs {
     }
 }
 
+/// A reader that stops reading (`drivelab compare … | head`) ends the output, not the
+/// program with a panic: writing to a closed stdout exits quietly, as Unix tools do.
+fn quiet_on_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.starts_with("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    quiet_on_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => run(&a),

@@ -14,6 +14,8 @@ use drivelab_io::catalog::{Catalog, NewRun};
 pub(crate) struct RunRow {
     catalog: Option<Catalog>,
     id: Option<i64>,
+    /// Whether the row was given its end (done, failed, cancelled).
+    settled: std::cell::Cell<bool>,
 }
 
 fn warn(what: &str, e: &str) {
@@ -32,6 +34,7 @@ impl RunRow {
                 return Self {
                     catalog: None,
                     id: None,
+                    settled: Default::default(),
                 };
             }
         };
@@ -42,6 +45,7 @@ impl RunRow {
         Self {
             catalog: Some(catalog),
             id,
+            settled: Default::default(),
         }
     }
 
@@ -52,6 +56,7 @@ impl RunRow {
                 .map_err(|e| warn("cannot open it", &e))
                 .ok(),
             id: Some(id),
+            settled: Default::default(),
         }
     }
 
@@ -77,12 +82,66 @@ impl RunRow {
         self.with("cannot record the run's folder", |c, id| c.set_dir(id, dir));
     }
     pub fn done(&self, metrics: &serde_json::Value) {
+        self.settled.set(true);
         self.with("cannot mark the run done", |c, id| c.done(id, metrics));
     }
     pub fn failed(&self, why: &str) {
+        self.settled.set(true);
         self.with("cannot mark the run failed", |c, id| c.failed(id, why));
     }
     pub fn cancelled(&self) {
+        self.settled.set(true);
         self.with("cannot mark the run cancelled", |c, id| c.cancelled(id));
+    }
+}
+
+/// A run that panics (a defect, never bad input) must not stay `running` in the catalog: the
+/// unwinding drops its row, which marks it failed.
+impl Drop for RunRow {
+    fn drop(&mut self) {
+        if !self.settled.get() && std::thread::panicking() {
+            self.failed("drivelab failed internally (a panic; please report it with the command)");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run that panics after registering its row leaves it `failed` with a message, not
+    /// `running`; a run that ends normally is not touched by the drop.
+    #[test]
+    fn a_panicking_run_is_marked_failed_and_a_settled_one_kept() {
+        let ws = tempfile::tempdir().unwrap();
+        let settings = serde_json::json!({});
+        let dir = ws.path().join("r");
+        let run = NewRun {
+            source: "cli",
+            vehicle: "city-bus",
+            scenario: "drive-cycle",
+            cycle: "manhattan_bus",
+            settings: &settings,
+            dir: &dir,
+        };
+        let panicked = std::panic::catch_unwind(|| {
+            let row = RunRow::start(ws.path(), &run);
+            std::panic::panic_any(row.id().expect("a row"));
+        })
+        .unwrap_err();
+        let id = *panicked.downcast::<i64>().unwrap();
+        // (A run into the same folder replaces the row: the second run has its own.)
+        let dir2 = ws.path().join("r2");
+        let run2 = NewRun { dir: &dir2, ..run };
+        let done = {
+            let row = RunRow::start(ws.path(), &run2);
+            row.done(&serde_json::json!({"fuel_l_per_100km": 1.0}));
+            row.id().unwrap()
+        };
+        let c = Catalog::open(ws.path()).unwrap();
+        let r = c.get(id).unwrap().unwrap();
+        assert_eq!(r.status, "failed");
+        assert!(r.message.contains("panic"), "{}", r.message);
+        assert_eq!(c.get(done).unwrap().unwrap().status, "done");
     }
 }

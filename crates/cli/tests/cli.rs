@@ -244,16 +244,13 @@ fn bad_flags_are_refused_with_a_reason() {
     assert!(e.contains("Nope_Signal_rpm"), "{e}");
 }
 
-/// Runs `drivelab run --quiet --cycle ny_bus <extra> --out <dir>` and reads its summary.
+/// Runs `drivelab run --quiet --cycle ny_bus <extra> --out <dir>` (no `--cycle` when `extra`
+/// names a mission) and reads its summary.
 fn summary_of(dir: &Path, extra: &[&str]) -> serde_json::Value {
-    let mut args = vec![
-        "run",
-        "--quiet",
-        "--cycle",
-        "ny_bus",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
+    let mut args = vec!["run", "--quiet", "--out", dir.to_str().unwrap()];
+    if !extra.contains(&"--mission") {
+        args.extend(["--cycle", "ny_bus"]);
+    }
     args.extend_from_slice(extra);
     drivelab().args(&args).assert().success();
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()

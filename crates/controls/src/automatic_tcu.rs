@@ -820,9 +820,9 @@ impl Controller for AutomaticTcu {
         let v_kmh = bus.get(id.speed_kmh);
         let pedal = bus.get(id.pedal);
         let (w_in, w_out) = (bus.get(id.w_in), bus.get(id.w_out));
-        let engaged = bus.get(id.gear).round().max(0.0) as usize;
-        let torque = bus.get(id.engine_torque);
         let n = self.ratios.len();
+        let engaged = crate::gear_on_bus(bus.get(id.gear), n).unwrap_or(0);
+        let torque = bus.get(id.engine_torque);
         if !self.started {
             self.started = true;
             if (1..=n).contains(&engaged) && engaged != self.gear {
@@ -847,7 +847,9 @@ impl Controller for AutomaticTcu {
         };
         if self.shift.is_none() {
             let want = if bus.is_overridden(id.gear_cmd) {
-                ((bus.get(id.gear_cmd).max(1.0) + 0.5) as usize).min(n)
+                crate::gear_on_bus(bus.get(id.gear_cmd), n)
+                    .filter(|&g| g >= 1)
+                    .unwrap_or(self.gear)
             } else {
                 self.decide(self.gear, v_kmh, pedal, w_in, w_out, torque, kick)
             };

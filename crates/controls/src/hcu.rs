@@ -408,7 +408,9 @@ impl Hcu {
         let p = &self.p;
         let pedal = pedal * 0.01;
         let v_kmh = v * 3.6;
-        let g = (gear.max(0.0) + 0.5) as usize;
+        // A measured gear that is no gear of the box (an override, a link's frame) is taken
+        // as neutral: no ratio to split the torque through.
+        let g = crate::gear_on_bus(gear, self.plant.gear_ratios.len()).unwrap_or(0);
         let (k_e, k_m) = self.ratios(g);
         // Machine torque per N·m at the gearbox input (the engine's shaft), and back.
         let to_m = if k_m > 0.0 { k_e / k_m } else { 0.0 };

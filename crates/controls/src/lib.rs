@@ -20,6 +20,15 @@ pub mod tcu;
 use drivelab_core::signal::{Registry, SignalId};
 use drivelab_core::CoreError;
 
+/// A gear as a controller reads it off the bus (a measurement, or a command that an override
+/// or an external controller may have written): the nearest gear `0..=n` (0: neutral), or
+/// `None` when the value is no gear of this gearbox (NaN, negative, above `n`) — the reader
+/// then holds what it did, as a controller holds on an implausible sensor.
+pub fn gear_on_bus(value: f64, n: usize) -> Option<usize> {
+    let g = value.round();
+    (value.is_finite() && g >= 0.0 && g <= n as f64).then_some(g as usize)
+}
+
 /// Default controller rate, Hz.
 pub(crate) fn default_rate_hz() -> f64 {
     100.0
@@ -40,4 +49,21 @@ pub(crate) fn ids<const N: usize>(
         *o = registry.lookup(n)?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::gear_on_bus;
+
+    /// Every value that is no gear of a 6-speed box is refused, every gear is read back.
+    #[test]
+    fn only_gears_of_the_box_are_read_as_gears() {
+        for g in 0..=6 {
+            assert_eq!(gear_on_bus(g as f64, 6), Some(g));
+            assert_eq!(gear_on_bus(g as f64 + 0.3, 6), Some(g));
+        }
+        for v in [6.5, 7.0, 99.0, 1e300, -1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(gear_on_bus(v, 6), None, "{v}");
+        }
+    }
 }

@@ -314,7 +314,11 @@ impl Controller for Tcu {
     fn step(&mut self, bus: &mut Bus, _t: f64, h: f64) {
         let Some(id) = self.ids else { return };
         self.since_shift += h;
-        let gear = bus.get(id.gear).round().max(0.0) as usize;
+        // A measured gear that is no gear of this box (an override, a link's frame): no
+        // decision can be taken from it; the commands on the bus stand.
+        let Some(gear) = crate::gear_on_bus(bus.get(id.gear), self.ratios.len()) else {
+            return;
+        };
         let w_out = bus.get(id.out_speed);
         let w_in = bus.get(id.in_speed);
         // In a hybrid's electric drive the machine turns the gearbox input with the clutch
@@ -327,10 +331,10 @@ impl Controller for Tcu {
         // An external controller holding the gear command (an override: HIL/SIL link) decides
         // the gears; the TCU still opens the clutch for each change it asks for and closes it
         // after, as for its own shifts.
-        let external = bus.is_overridden(id.gear_cmd).then(|| {
-            let g = (bus.get(id.gear_cmd).max(0.0) + 0.5) as usize;
-            g.min(self.ratios.len())
-        });
+        // (A command that is no gear of the box is read as neutral: the gearbox does so too.)
+        let external = bus
+            .is_overridden(id.gear_cmd)
+            .then(|| crate::gear_on_bus(bus.get(id.gear_cmd), self.ratios.len()).unwrap_or(0));
         if let (Some(want), Phase::Neutral { target }) = (external, self.phase) {
             if want > 0 && want != target {
                 self.phase = Phase::Neutral { target: want };

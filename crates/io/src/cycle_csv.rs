@@ -22,6 +22,11 @@ pub fn parse_cycle(text: &str, name: &str, source_name: &str) -> Result<DriveCyc
             headers.iter().collect::<Vec<_>>().join(",")
         )));
     };
+    crate::error::check_columns(
+        &headers,
+        Some(&["time_s", "speed_kmh", "grade_pct"]),
+        source_name,
+    )?;
     let gi = col("grade_pct");
     let (mut t, mut v, mut g) = (Vec::new(), Vec::new(), Vec::new());
     for (k, rec) in rdr.records().enumerate() {

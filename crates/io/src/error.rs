@@ -34,6 +34,40 @@ impl IoError {
 }
 
 /// A trimming CSV reader over `text` and its header row (errors name `source_name`, line 1).
+/// Refuses a header with a column named twice, or (with `allowed`) a column that is none of
+/// `allowed`: a misspelt `grade_pct` would otherwise be dropped without a word.
+pub(crate) fn check_columns(
+    headers: &csv::StringRecord,
+    allowed: Option<&[&str]>,
+    source_name: &str,
+) -> Result<(), IoError> {
+    for (i, h) in headers.iter().enumerate() {
+        if let Some(j) = headers.iter().take(i).position(|x| x == h) {
+            return Err(IoError::content(
+                source_name,
+                format!(
+                    "line 1: column `{h}` appears twice (columns {} and {}); each column once",
+                    j + 1,
+                    i + 1
+                ),
+            ));
+        }
+        if let Some(a) = allowed {
+            if !a.contains(&h) {
+                return Err(IoError::content(
+                    source_name,
+                    format!(
+                        "line 1, column {}: `{h}` is not a column of this file; expected {}",
+                        i + 1,
+                        a.join(", ")
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 pub(crate) fn csv_with_headers<'a>(
     text: &'a str,
     source_name: &str,

@@ -27,6 +27,7 @@ pub fn parse_mission(text: &str, name: &str, source_name: &str) -> Result<Missio
             headers.iter().collect::<Vec<_>>().join(",")
         )));
     }
+    crate::error::check_columns(&headers, Some(&want), source_name)?;
     let mut cols: [Vec<f64>; 4] = Default::default();
     for (k, rec) in rdr.records().enumerate() {
         let line = k + 2;

@@ -19,6 +19,7 @@ pub fn parse_time_tables(text: &str, source_name: &str) -> Result<Vec<(String, T
             headers.iter().collect::<Vec<_>>().join(",")
         )));
     }
+    crate::error::check_columns(&headers, None, source_name)?;
     let n = headers.len();
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); n];
     for (k, rec) in rdr.records().enumerate() {

@@ -35,7 +35,7 @@ use drivelab_core::signal::SignalId;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{check_min, check_range};
+use crate::params::{check_inertia, check_min, check_range};
 
 /// A simple planetary set.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -303,18 +303,8 @@ impl AutomaticGearboxParams {
             )
         })?;
         check_min("automatic_gearbox.clutch_max_torque_nm", cap, 0.0, false)?;
-        check_min(
-            "automatic_gearbox.input_inertia_kgm2",
-            self.input_inertia_kgm2,
-            0.0,
-            false,
-        )?;
-        check_min(
-            "automatic_gearbox.output_inertia_kgm2",
-            self.output_inertia_kgm2,
-            0.0,
-            false,
-        )?;
+        check_inertia("automatic_gearbox.input_inertia_kgm2", self.input_inertia_kgm2, false)?;
+        check_inertia("automatic_gearbox.output_inertia_kgm2", self.output_inertia_kgm2, false)?;
         g.members = vec![
             (INPUT_MEMBER.into(), self.input_inertia_kgm2),
             (OUTPUT_MEMBER.into(), self.output_inertia_kgm2),
@@ -467,17 +457,15 @@ impl AutomaticGearboxParams {
             })
             .collect();
         for (n, j) in &g.members {
-            if !(j.is_finite() && *j > 0.0) {
+            let field = format!("automatic_gearbox.member_inertias_kgm2.{n}");
+            if j.is_nan() {
                 return Err(CoreError::param(
-                    format!("automatic_gearbox.member_inertias_kgm2.{n}"),
-                    if j.is_nan() {
-                        "missing".to_string()
-                    } else {
-                        j.to_string()
-                    },
-                    "an inertia > 0 kg·m² for every member",
+                    field,
+                    "missing",
+                    "an inertia for every member",
                 ));
             }
+            check_inertia(&field, *j, false)?;
         }
         for k in self.member_inertias_kgm2.keys() {
             if !names.contains(k) {

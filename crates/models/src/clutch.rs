@@ -20,7 +20,7 @@ use drivelab_core::units::{KgM2, NewtonMeters};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{check_min, check_range};
+use crate::params::{check_inertia, check_min, check_range};
 
 /// Clutch parameters as written in a vehicle file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,12 +52,7 @@ impl ClutchParams {
     pub fn build(&self) -> Result<Clutch, CoreError> {
         check_min("clutch.max_torque_nm", self.max_torque_nm, 0.0, false)?;
         check_range("clutch.static_factor", self.static_factor, 1.0, 3.0, false)?;
-        check_min(
-            "clutch.disc_inertia_kgm2",
-            self.disc_inertia_kgm2,
-            0.0,
-            false,
-        )?;
+        check_inertia("clutch.disc_inertia_kgm2", self.disc_inertia_kgm2, false)?;
         Ok(Clutch {
             max_torque: NewtonMeters(self.max_torque_nm),
             static_factor: self.static_factor,

@@ -17,7 +17,7 @@ use drivelab_core::signal::SignalId;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use crate::params::check_min;
+use crate::params::{check_inertia, check_min};
 
 /// Drive shaft parameters as written in a vehicle file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,12 +65,7 @@ impl DriveShaftParams {
             true,
         )?;
         check_min("drive_shaft.backlash_rad", self.backlash_rad, 0.0, true)?;
-        check_min(
-            "drive_shaft.output_inertia_kgm2",
-            self.output_inertia_kgm2,
-            0.0,
-            false,
-        )?;
+        check_inertia("drive_shaft.output_inertia_kgm2", self.output_inertia_kgm2, false)?;
         Ok(DriveShaftComponent {
             p: self.clone(),
             spring: SpringId::default(),

@@ -40,7 +40,7 @@ use drivelab_core::units::{Kelvin, KgM2, NewtonMeters, RadPerSec, Seconds, Watts
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{check_min, SpeedTorqueCurve};
+use crate::params::{check_inertia, check_min, SpeedTorqueCurve};
 
 /// Where the machine joins the driveline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -188,18 +188,8 @@ impl ElectricMachineParams {
     /// Validates into a runtime machine.
     pub fn build(&self) -> Result<ElectricMachine, CoreError> {
         check_min("electric_machine.join_ratio", self.join_ratio, 0.0, false)?;
-        check_min(
-            "electric_machine.join_inertia_kgm2",
-            self.join_inertia_kgm2,
-            0.0,
-            true,
-        )?;
-        check_min(
-            "electric_machine.inertia_kgm2",
-            self.inertia_kgm2,
-            0.0,
-            false,
-        )?;
+        check_inertia("electric_machine.join_inertia_kgm2", self.join_inertia_kgm2, true)?;
+        check_inertia("electric_machine.inertia_kgm2", self.inertia_kgm2, false)?;
         check_min(
             "electric_machine.time_constant_s",
             self.time_constant_s,

@@ -47,7 +47,7 @@ use drivelab_core::units::{KgM2, KgPerSec, NewtonMeters, RadPerSec, Seconds, RPM
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{check_min, SpeedTorqueCurve};
+use crate::params::{check_inertia, check_min, SpeedTorqueCurve};
 
 /// Turbo torque build-up data (seed 003 App. C `w_boost`, `t_boost`, `w_instor`, `ins_torque`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -202,7 +202,7 @@ pub struct Engine {
 impl EngineParams {
     /// Validates the parameters into a runtime engine (running, at the initial temperature).
     pub fn build(&self) -> Result<Engine, CoreError> {
-        check_min("engine.inertia_kgm2", self.inertia_kgm2, 0.0, false)?;
+        check_inertia("engine.inertia_kgm2", self.inertia_kgm2, false)?;
         check_min("engine.idle_speed_rpm", self.idle_speed_rpm, 0.0, false)?;
         check_min("engine.stall_speed_rpm", self.stall_speed_rpm, 0.0, true)?;
         check_min(

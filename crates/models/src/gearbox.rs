@@ -29,7 +29,7 @@ use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
 use crate::loss_map::{LossMap, LossMapParams};
-use crate::params::{check_min, check_range};
+use crate::params::{check_inertia, check_min, check_range};
 
 /// Most forward gears.
 pub const MAX_GEARS: usize = 16;
@@ -130,10 +130,9 @@ impl GearboxParams {
                     true,
                 )?;
             }
-            check_min(
+            check_inertia(
                 &format!("gearbox.inertias_kgm2[{g}]"),
                 self.inertias_kgm2[g],
-                0.0,
                 true,
             )?;
         }

@@ -37,7 +37,7 @@ use drivelab_core::units::RPM_TO_RADPS;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{check_min, SpeedTorqueCurve};
+use crate::params::{check_inertia, check_min, SpeedTorqueCurve};
 
 /// The lock-up clutch.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -205,18 +205,8 @@ impl TorqueConverterParams {
             0.0,
             false,
         )?;
-        check_min(
-            "torque_converter.pump_inertia_kgm2",
-            self.pump_inertia_kgm2,
-            0.0,
-            true,
-        )?;
-        check_min(
-            "torque_converter.turbine_inertia_kgm2",
-            self.turbine_inertia_kgm2,
-            0.0,
-            false,
-        )?;
+        check_inertia("torque_converter.pump_inertia_kgm2", self.pump_inertia_kgm2, true)?;
+        check_inertia("torque_converter.turbine_inertia_kgm2", self.turbine_inertia_kgm2, false)?;
         check_min(
             "torque_converter.lockup.max_torque_nm",
             self.lockup.max_torque_nm,

@@ -10,7 +10,7 @@ use drivelab_core::signal::SignalId;
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use crate::params::check_min;
+use crate::params::{check_inertia, check_min};
 
 /// Wheel parameters as written in a vehicle file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -33,7 +33,7 @@ impl WheelParams {
     /// Validates into a runtime wheel set.
     pub fn build(&self) -> Result<Wheel, CoreError> {
         check_min("wheels.radius_m", self.radius_m, 0.0, false)?;
-        check_min("wheels.inertia_kgm2", self.inertia_kgm2, 0.0, true)?;
+        check_inertia("wheels.inertia_kgm2", self.inertia_kgm2, true)?;
         Ok(Wheel {
             radius_m: self.radius_m,
             inertia_kgm2: self.inertia_kgm2,

@@ -1,0 +1,185 @@
+//! Regression tests of the robustness probe's defects (issue 16): input that once made
+//! drivelab panic, write outside its workspace or report a wrong result as done. Each test
+//! reproduces the probe's input through the CLI as a user gives it.
+
+mod common;
+
+use assert_cmd::Command;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::Stdio;
+
+fn drivelab() -> Command {
+    let mut c = Command::cargo_bin("drivelab").unwrap();
+    c.env("DRIVELAB_WORKSPACE", common::workspace());
+    c
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+/// A short stop-and-go cycle (a launch, two upshifts, a stop).
+const SHORT: &str = "time_s,speed_kmh\n0,0\n2,0\n20,40\n30,40\n40,0\n45,0\n";
+
+/// A measured gear on the bus that is no gear of the box (an override, or a frame from an
+/// external controller taking the signal over) is a sensor the controllers cannot use: they
+/// hold what they commanded, and the run ends normally.
+#[test]
+fn an_impossible_gear_on_the_bus_is_held_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let cycle = write(dir.path(), "short.csv", SHORT);
+    for (vehicle, value) in [
+        ("city-bus", "7"),
+        ("city-bus", "6.5"),
+        ("city-bus", "1e300"),
+        ("city-bus", "-3"),
+        ("city-bus-at", "99"),
+        ("city-bus-at6", "1e300"),
+        ("hybrid-truck", "13"),
+    ] {
+        let out = dir.path().join(format!("{vehicle}-{value}"));
+        let o = drivelab()
+            .args(["run", "--quiet", "--vehicle", vehicle, "--cycle", &cycle])
+            .args(["--override", &format!("Gearbox_Gear_1={value}")])
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{vehicle} with Gearbox_Gear_1={value}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(out.join("summary.json").is_file(), "{vehicle} {value}");
+    }
+}
+
+/// An inertia of 1e-300 kg·m² once passed `check` and then made the solver panic: it is
+/// refused with the file, line, field, value and the range expected.
+#[test]
+fn a_vanishing_inertia_is_refused_by_check_and_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let preset = include_str!("../../../data/presets/city-bus.toml");
+    let text = preset.replacen("inertia_kgm2 = 2.", "inertia_kgm2 = 1e-300 #", 1);
+    assert_ne!(text, preset, "the preset's engine inertia line moved");
+    let file = write(dir.path(), "tiny.toml", &text);
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("inertia_kgm2 = 1e-300"))
+        .unwrap()
+        + 1;
+    for cmd in [vec!["check", &file], vec!["run", "--vehicle", &file]] {
+        let o = drivelab().args(&cmd).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{cmd:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        for needle in [
+            format!("tiny.toml:{line}"),
+            "engine.inertia_kgm2".into(),
+            "1e-300".into(),
+            "an inertia in [1e-4, 1e4]".into(),
+        ] {
+            assert!(err.contains(&needle), "{cmd:?}: {err}");
+        }
+    }
+}
+
+/// A reader that stops early (`drivelab compare … | head -1`) ends the output quietly: no
+/// panic message, exit status 0. (Forty columns print more than a pipe holds, so the program
+/// is still writing when the reader goes.)
+#[test]
+fn a_closed_stdout_ends_the_output_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let cycle = write(dir.path(), "short.csv", SHORT);
+    let run = dir.path().join("run");
+    drivelab()
+        .args(["run", "--quiet", "--cycle", &cycle, "--out"])
+        .arg(&run)
+        .assert()
+        .success();
+    let bin = assert_cmd::cargo::cargo_bin("drivelab");
+    let mut child = std::process::Command::new(bin)
+        .arg("compare")
+        .args(std::iter::repeat_n(&run, 40))
+        .env("DRIVELAB_WORKSPACE", common::workspace())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(!first.is_empty());
+    // The reader is gone; what the program prints after this goes to a closed pipe.
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+}
+
+fn refused(args: &[&str], needles: &[&str]) {
+    let o = drivelab().args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: `{n}` not in: {err}");
+    }
+}
+
+/// A cycle or mission CSV with a column it does not know (a misspelt `grade_pct` was dropped
+/// without a word) or a column twice is refused, naming the column.
+#[test]
+fn unknown_and_twice_named_columns_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let typo = write(
+        dir.path(),
+        "typo.csv",
+        "time_s,speed_kmh,grade_percent\n0,0,1\n10,10,1\n",
+    );
+    let twice = write(
+        dir.path(),
+        "twice.csv",
+        "time_s,speed_kmh,speed_kmh\n0,0,0\n10,10,12\n",
+    );
+    refused(
+        &["run", "--cycle", &typo],
+        &["typo.csv", "line 1, column 3", "`grade_percent`", "grade_pct"],
+    );
+    refused(
+        &["run", "--cycle", &twice],
+        &["twice.csv", "`speed_kmh` appears twice", "columns 2 and 3"],
+    );
+    let mission = write(
+        dir.path(),
+        "m.csv",
+        "distance_m,speed_kmh,grade_pct,stop_s,grade_pct\n0,0,0,0,0\n1000,50,0,0,0\n",
+    );
+    refused(
+        &["run", "--mission", &mission],
+        &["m.csv", "`grade_pct` appears twice"],
+    );
+}
+
+/// `--mission` and `--cycle` together are a contradiction, not a silent choice.
+#[test]
+fn a_mission_and_a_cycle_together_are_refused() {
+    refused(
+        &["run", "--mission", "citybus_urban", "--cycle", "manhattan_bus"],
+        &["--mission", "cannot be used with", "--cycle"],
+    );
+}
+
+/// The HILS procedure on a cycle of 10 s that never moves once passed; it is refused with
+/// what it needs.
+#[test]
+fn hils_refuses_a_cycle_too_short_to_judge() {
+    let dir = tempfile::tempdir().unwrap();
+    let tiny = write(dir.path(), "tiny.csv", "time_s,speed_kmh\n0,0\n10,0\n");
+    refused(
+        &["hils", "--vehicle", "hybrid-truck", "--cycle", &tiny],
+        &["tiny.csv", "10 s and 0 m", "at least 300 s"],
+    );
+}
