@@ -146,7 +146,12 @@ fn unknown_and_twice_named_columns_are_refused() {
     );
     refused(
         &["run", "--cycle", &typo],
-        &["typo.csv", "line 1, column 3", "`grade_percent`", "grade_pct"],
+        &[
+            "typo.csv",
+            "line 1, column 3",
+            "`grade_percent`",
+            "grade_pct",
+        ],
     );
     refused(
         &["run", "--cycle", &twice],
@@ -167,7 +172,13 @@ fn unknown_and_twice_named_columns_are_refused() {
 #[test]
 fn a_mission_and_a_cycle_together_are_refused() {
     refused(
-        &["run", "--mission", "citybus_urban", "--cycle", "manhattan_bus"],
+        &[
+            "run",
+            "--mission",
+            "citybus_urban",
+            "--cycle",
+            "manhattan_bus",
+        ],
         &["--mission", "cannot be used with", "--cycle"],
     );
 }

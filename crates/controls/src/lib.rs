@@ -62,7 +62,16 @@ mod tests {
             assert_eq!(gear_on_bus(g as f64, 6), Some(g));
             assert_eq!(gear_on_bus(g as f64 + 0.3, 6), Some(g));
         }
-        for v in [6.5, 7.0, 99.0, 1e300, -1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for v in [
+            6.5,
+            7.0,
+            99.0,
+            1e300,
+            -1.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ] {
             assert_eq!(gear_on_bus(v, 6), None, "{v}");
         }
     }

@@ -303,8 +303,16 @@ impl AutomaticGearboxParams {
             )
         })?;
         check_min("automatic_gearbox.clutch_max_torque_nm", cap, 0.0, false)?;
-        check_inertia("automatic_gearbox.input_inertia_kgm2", self.input_inertia_kgm2, false)?;
-        check_inertia("automatic_gearbox.output_inertia_kgm2", self.output_inertia_kgm2, false)?;
+        check_inertia(
+            "automatic_gearbox.input_inertia_kgm2",
+            self.input_inertia_kgm2,
+            false,
+        )?;
+        check_inertia(
+            "automatic_gearbox.output_inertia_kgm2",
+            self.output_inertia_kgm2,
+            false,
+        )?;
         g.members = vec![
             (INPUT_MEMBER.into(), self.input_inertia_kgm2),
             (OUTPUT_MEMBER.into(), self.output_inertia_kgm2),

@@ -65,7 +65,11 @@ impl DriveShaftParams {
             true,
         )?;
         check_min("drive_shaft.backlash_rad", self.backlash_rad, 0.0, true)?;
-        check_inertia("drive_shaft.output_inertia_kgm2", self.output_inertia_kgm2, false)?;
+        check_inertia(
+            "drive_shaft.output_inertia_kgm2",
+            self.output_inertia_kgm2,
+            false,
+        )?;
         Ok(DriveShaftComponent {
             p: self.clone(),
             spring: SpringId::default(),

@@ -188,7 +188,11 @@ impl ElectricMachineParams {
     /// Validates into a runtime machine.
     pub fn build(&self) -> Result<ElectricMachine, CoreError> {
         check_min("electric_machine.join_ratio", self.join_ratio, 0.0, false)?;
-        check_inertia("electric_machine.join_inertia_kgm2", self.join_inertia_kgm2, true)?;
+        check_inertia(
+            "electric_machine.join_inertia_kgm2",
+            self.join_inertia_kgm2,
+            true,
+        )?;
         check_inertia("electric_machine.inertia_kgm2", self.inertia_kgm2, false)?;
         check_min(
             "electric_machine.time_constant_s",

@@ -205,8 +205,16 @@ impl TorqueConverterParams {
             0.0,
             false,
         )?;
-        check_inertia("torque_converter.pump_inertia_kgm2", self.pump_inertia_kgm2, true)?;
-        check_inertia("torque_converter.turbine_inertia_kgm2", self.turbine_inertia_kgm2, false)?;
+        check_inertia(
+            "torque_converter.pump_inertia_kgm2",
+            self.pump_inertia_kgm2,
+            true,
+        )?;
+        check_inertia(
+            "torque_converter.turbine_inertia_kgm2",
+            self.turbine_inertia_kgm2,
+            false,
+        )?;
         check_min(
             "torque_converter.lockup.max_torque_nm",
             self.lockup.max_torque_nm,

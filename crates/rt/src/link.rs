@@ -6,8 +6,10 @@
 //! [`crate::can::CanChannel`] (CAN frames laid out by a DBC file, a command per signal).
 //!
 //! # Exchange (every `1/rate_hz` of simulation time)
-//! 1. every frame waiting is decoded; a valid frame (newer than the last one, where the
-//!    transport numbers its frames) sets the override of each command it carries to
+//! 1. every frame waiting is decoded; a valid frame (where the transport numbers its frames:
+//!    one answering a measurement frame drivelab sent, newer than the last one taken — so a
+//!    frame with a made-up number cannot lock the link out, and a restarted controller is
+//!    taken as soon as it answers) sets the override of each command it carries to
 //!    `scale·value + offset`; a malformed frame is counted and dropped (never applied), an old
 //!    one counted as stale, a CAN frame the DBC does not list for a command counted as ignored;
 //! 2. the measurements are sent, `scale·bus value + offset`, with a new sequence number and
@@ -97,6 +99,8 @@ pub struct Link<C: Channel> {
     commands: Vec<f64>,
     updated: Vec<bool>,
     seq: u32,
+    /// Measurement frames sent in all (the sequence numbers wrap; this does not).
+    issued: u64,
     last_seq: Option<u32>,
     last_valid: Option<f64>,
     fresh: bool,
@@ -119,6 +123,7 @@ impl<C: Channel> Link<C> {
             commands: vec![0.0; n_in],
             updated: vec![false; n_in],
             seq: 0,
+            issued: 0,
             last_seq: None,
             last_valid: None,
             fresh: false,
@@ -160,12 +165,29 @@ impl<C: Channel> Link<C> {
         }
         let seq = self.seq;
         self.seq = self.seq.wrapping_add(1);
+        self.issued += 1;
         match self.channel.send(seq, t, &self.values) {
             Ok(saturated) => {
                 self.stats.frames_sent += 1;
                 self.stats.values_saturated += u64::from(saturated);
             }
             Err(e) => self.problem(e, true),
+        }
+    }
+
+    /// How many frames ago drivelab sent sequence number `s` (0: the newest), if it did.
+    fn age(&self, s: u32) -> Option<u64> {
+        let age = u64::from(self.seq.wrapping_sub(1).wrapping_sub(s));
+        (age < self.issued).then_some(age)
+    }
+
+    /// Whether a command frame numbered `s` answers a measurement frame drivelab sent, newer
+    /// than the one the last frame taken answered.
+    fn answers_a_newer_frame(&self, s: u32) -> bool {
+        match (self.age(s), self.last_seq.and_then(|l| self.age(l))) {
+            (None, _) => false,
+            (Some(_), None) => true,
+            (Some(a), Some(last)) => a < last,
         }
     }
 
@@ -192,8 +214,11 @@ impl<C: Channel> Link<C> {
             match incoming {
                 Incoming::Malformed(why) => self.problem(format!("malformed frame: {why}"), false),
                 Incoming::Ignored => self.stats.frames_ignored += 1,
-                Incoming::Frame { seq: Some(s) } if self.last_seq.is_some_and(|l| s <= l) => {
-                    self.stats.frames_stale += 1
+                Incoming::Frame { seq: Some(s) } if !self.answers_a_newer_frame(s) => {
+                    self.stats.frames_stale += 1;
+                    self.stats.last_problem = Some(format!(
+                        "frame {s} answers no measurement frame sent after the last one taken"
+                    ));
                 }
                 Incoming::Frame { seq } => {
                     self.stats.frames_received += 1;
@@ -301,7 +326,8 @@ mod tests {
             assert_eq!(bus.get(gear), 4.0, "held");
             run(&mut link, &mut bus, 0.045);
             assert_eq!(bus.get(gear), 7.0, "failsafe");
-            link.channel.transport.inbox.push_back(reply(5, 1.0));
+            // The answer to the measurement frame sent at 40 ms (sequence 4).
+            link.channel.transport.inbox.push_back(reply(4, 1.0));
             run(&mut link, &mut bus, 0.055);
             assert_eq!(bus.get(gear), 2.0, "taken over again");
             let s = &link.stats;
@@ -315,7 +341,12 @@ mod tests {
                 (2, 1, 1, 1)
             );
             assert!(s.exchanges_missed >= 2 && s.failsafe_s > 0.0, "{s:?}");
-            assert!(s.last_problem.as_deref().unwrap().contains("malformed"));
+            // The stale frame came after the garbage: the last problem names it.
+            assert!(s
+                .last_problem
+                .as_deref()
+                .unwrap()
+                .contains("frame 0 answers no"));
             assert_eq!(s.frames_sent, 6);
         }
         // Measurements went out scaled, with rising sequence numbers.
@@ -326,6 +357,55 @@ mod tests {
         assert_eq!(h5.seq, 5);
     }
 
+    /// One frame with a made-up sequence number (0xFFFFFFFF) once made every later valid
+    /// frame stale: only numbers drivelab sent count, so the next real answer is taken; an
+    /// answer to an older frame than the last one taken is stale; a restarted controller,
+    /// answering the newest frame it sees, is taken at once.
+    #[test]
+    fn only_answers_to_frames_sent_count_and_a_bogus_number_locks_nothing_out() {
+        let (r, i) = setup("\"hold\"");
+        let gear = r.lookup("GearboxCmd_Gear_1").unwrap();
+        let mut bus = Bus::new(&r);
+        let mut lp = Loop::default();
+        let mut link = Link::new(i, Framed::new(&mut lp), 0.0);
+        let mut k = 0u64;
+        let mut exchange =
+            |link: &mut Link<Framed<&mut Loop>>, bus: &mut Bus, reply_: Option<Vec<u8>>| {
+                if let Some(f) = reply_ {
+                    link.channel.transport.inbox.push_back(f);
+                }
+                for _ in 0..10 {
+                    link.step(k as f64 * 0.001, 0.001, bus);
+                    k += 1;
+                }
+            };
+        exchange(&mut link, &mut bus, None); // frame 0 sent
+        exchange(&mut link, &mut bus, Some(reply(u32::MAX, 6.0))); // frame 1 sent
+        assert!(
+            !bus.is_overridden(gear),
+            "a frame never sent is not answered"
+        );
+        exchange(&mut link, &mut bus, Some(reply(1, 2.0))); // frame 2 sent
+        assert_eq!(bus.get(gear), 3.0, "the real answer is taken");
+        exchange(&mut link, &mut bus, Some(reply(0, 8.0))); // older than the last taken
+        assert_eq!(bus.get(gear), 3.0);
+        exchange(&mut link, &mut bus, Some(reply(3, 4.0)));
+        assert_eq!(bus.get(gear), 5.0);
+        // Many frames later a controller restarts and answers the newest frame it sees.
+        for _ in 0..20 {
+            exchange(&mut link, &mut bus, None);
+        }
+        exchange(&mut link, &mut bus, Some(reply(24, 1.0)));
+        assert_eq!(bus.get(gear), 2.0, "the restarted controller is taken");
+        let s = &link.stats;
+        assert_eq!((s.frames_received, s.frames_stale), (3, 2), "{s:?}");
+        assert!(s
+            .last_problem
+            .as_deref()
+            .unwrap_or("")
+            .contains("answers no"));
+    }
+
     #[test]
     fn release_hands_the_signal_back_to_its_writer() {
         let (r, i) = setup("\"release\"");
@@ -333,10 +413,14 @@ mod tests {
         let mut bus = Bus::new(&r);
         let mut lp = Loop::default();
         let mut link = Link::new(i, Framed::new(&mut lp), 0.0);
-        link.channel.transport.inbox.push_back(reply(0, 5.0));
         link.step(0.0, 0.001, &mut bus);
+        // The answer to frame 0, taken at the next exchange (10 ms).
+        link.channel.transport.inbox.push_back(reply(0, 5.0));
+        for k in 1..=10 {
+            link.step(k as f64 * 0.001, 0.001, &mut bus);
+        }
         assert!(bus.is_overridden(gear));
-        for k in 1..40 {
+        for k in 11..50 {
             link.step(k as f64 * 0.001, 0.001, &mut bus);
         }
         assert!(!bus.is_overridden(gear));
