@@ -342,7 +342,11 @@ pub fn hils(a: &HilsArgs) -> Res {
     };
     let fine_run = Simulation::new(&p, cycle.clone(), &fine)?.run();
     let out = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from("drivelab-out").join(format!("{}-{}-hils", params.name, cycle.name))
+        PathBuf::from("drivelab-out").join(format!(
+            "{}-{}-hils",
+            results::folder_name(&params.name),
+            results::folder_name(&cycle.name)
+        ))
     });
     let p10 = engine_profile(&fine_run.trace, 10.0).ok_or("no engine signals recorded")?;
     let p1 = engine_profile(&fine_run.trace, 1.0).ok_or("no engine signals recorded")?;

@@ -728,6 +728,12 @@ pub(crate) fn execute(
         .as_ref()
         .map(|(p, _)| p.name.clone())
         .unwrap_or_else(|_| a.vehicle.clone());
+    // The folder: the names made safe (a vehicle file's `name` could be a path).
+    let folder = format!(
+        "{}-{}",
+        results::folder_name(&vehicle_name),
+        results::folder_name(&label)
+    );
     let settings = run_settings(a);
     let row = match catalog_id {
         Some(id) => run_row::RunRow::existing(&a.workspace, id),
@@ -743,20 +749,17 @@ pub(crate) fn execute(
                     ""
                 },
                 settings: &settings,
-                dir: &a
-                    .out
-                    .clone()
-                    .unwrap_or_else(|| a.workspace.join(format!("{vehicle_name}-{label}"))),
+                dir: &a.out.clone().unwrap_or_else(|| a.workspace.join(&folder)),
             },
         ),
     };
     let out = match (&a.out, source) {
         (Some(o), _) => o.clone(),
-        (None, Source::Cli) => a.workspace.join(format!("{vehicle_name}-{label}")),
-        (None, Source::Ui) => a.workspace.join("runs").join(format!(
-            "{}-{vehicle_name}-{label}",
-            row.id().unwrap_or_default()
-        )),
+        (None, Source::Cli) => a.workspace.join(&folder),
+        (None, Source::Ui) => a
+            .workspace
+            .join("runs")
+            .join(format!("{}-{folder}", row.id().unwrap_or_default())),
     };
     row.set_dir(&out);
     let result = prepared.and_then(|(params, cfg)| finish_run(a, &params, &cfg, &out, watch));

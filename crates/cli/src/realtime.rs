@@ -115,8 +115,11 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
         },
     };
     let out = a.out.clone().unwrap_or_else(|| {
-        a.workspace
-            .join(format!("{}-{}-realtime", params.name, cycle.name))
+        a.workspace.join(format!(
+            "{}-{}-realtime",
+            drivelab_io::results::folder_name(&params.name),
+            drivelab_io::results::folder_name(&cycle.name)
+        ))
     });
     let row = crate::run_row::RunRow::start(
         &a.workspace,

@@ -36,7 +36,12 @@ pub fn whtc(
         Formula::Gtr4
     };
     let pts = denormalise(&rows, &fl, &drag, &c, formula);
-    let out = out.unwrap_or_else(|| PathBuf::from("drivelab-out").join(format!("{}-whtc", p.name)));
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("drivelab-out").join(format!(
+            "{}-whtc",
+            drivelab_io::results::folder_name(&p.name)
+        ))
+    });
     results::write_atomic(&out.join("whtc_reference.csv"), |w| {
         writeln!(
             w,

@@ -194,3 +194,73 @@ fn hils_refuses_a_cycle_too_short_to_judge() {
         &["tiny.csv", "10 s and 0 m", "at least 300 s"],
     );
 }
+
+/// A vehicle `name` that is a path (`../../../../x`, `/tmp/x`) once led the run's output out
+/// of its workspace: the folder is the name made safe, inside the workspace. An empty name,
+/// control characters and an over-long name are refused by `check` and `run`.
+#[test]
+fn a_vehicle_name_never_leads_the_output_out_of_the_workspace() {
+    let root = tempfile::tempdir().unwrap();
+    let ws = root.path().join("a/b/c/ws");
+    std::fs::create_dir_all(&ws).unwrap();
+    let preset = include_str!("../../../data/presets/city-bus.toml");
+    let cycle = write(root.path(), "short.csv", SHORT);
+    for name in ["../../../../x", "/tmp/drivelab-escape"] {
+        let text = preset.replacen("name = \"city-bus\"", &format!("name = {name:?}"), 1);
+        assert_ne!(text, preset);
+        let file = write(root.path(), "v.toml", &text);
+        drivelab()
+            .env("DRIVELAB_WORKSPACE", &ws)
+            .args(["run", "--quiet", "--vehicle", &file, "--cycle", &cycle])
+            .assert()
+            .success();
+    }
+    let inside: Vec<String> = std::fs::read_dir(&ws)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with("-short"))
+        .collect();
+    assert_eq!(inside.len(), 2, "{inside:?}");
+    assert!(!root.path().join("x-short").exists());
+    assert!(!Path::new("/tmp/drivelab-escape-short").exists());
+    // (TOML spellings: a bell character is `\u0007` there.)
+    let long = format!("\"{}\"", "b".repeat(200));
+    for (toml_name, shown) in [
+        ("\"\"", "name = \"\""),
+        ("\"bus\\u0007\"", "\"bus\\u{7}\""),
+        (long.as_str(), "200 characters"),
+    ] {
+        let text = preset.replacen("name = \"city-bus\"", &format!("name = {toml_name}"), 1);
+        let file = write(root.path(), "bad.toml", &text);
+        for cmd in [vec!["check", &file], vec!["run", "--vehicle", &file]] {
+            refused(
+                &cmd,
+                &["bad.toml", "name", shown, "1 to 80 printable characters"],
+            );
+        }
+    }
+}
+
+/// `fmu --library` takes an FMU binary only: any other file (it once packed /etc/passwd as
+/// the FMU's binary) or a shared library without the FMI functions is refused.
+#[test]
+fn fmu_packs_only_an_fmu_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.fmu");
+    let text = write(dir.path(), "lib.so", "not a library");
+    let o = out.to_str().unwrap();
+    refused(
+        &["fmu", "--library", &text, "-o", o],
+        &["lib.so", "not a shared library"],
+    );
+    // An ELF file that exports nothing of FMI's.
+    let mut elf = b"\x7fELF".to_vec();
+    elf.extend(std::iter::repeat_n(0u8, 64));
+    let fake = dir.path().join("fake.so");
+    std::fs::write(&fake, elf).unwrap();
+    refused(
+        &["fmu", "--library", fake.to_str().unwrap(), "-o", o],
+        &["fake.so", "exports no `fmi2Instantiate`"],
+    );
+    assert!(!out.exists(), "nothing written");
+}

@@ -115,3 +115,39 @@ fn the_catalog_is_shared_and_killed_runs_are_marked_interrupted() {
     again.kill().unwrap();
     again.wait().unwrap();
 }
+
+/// Deleting a run removes what it wrote, nothing else: a run whose `--out` was the
+/// workspace's vehicles folder once took every saved vehicle with it.
+#[test]
+fn deleting_a_run_takes_only_its_own_files() {
+    let ws = tempfile::tempdir().unwrap();
+    let vehicles = ws.path().join("vehicles");
+    std::fs::create_dir_all(&vehicles).unwrap();
+    let saved = vehicles.join("my-bus.toml");
+    std::fs::write(&saved, include_str!("../../../data/presets/city-bus.toml")).unwrap();
+    let cycle = ws.path().join("short.csv");
+    std::fs::write(&cycle, "time_s,speed_kmh\n0,0\n20,30\n30,0\n").unwrap();
+    let ok = Command::new(bin())
+        .args(["run", "--quiet", "--cycle"])
+        .arg(&cycle)
+        .arg("--workspace")
+        .arg(ws.path())
+        .arg("--out")
+        .arg(&vehicles)
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    assert!(vehicles.join("summary.json").is_file());
+    let (mut child, port) = serve(ws.path());
+    let id = runs(port)[0]["id"].as_i64().unwrap();
+    let (s, body) = http(port, "DELETE", &format!("/api/runs/{id}"), "");
+    child.kill().unwrap();
+    let _ = child.wait();
+    assert_eq!(s, 204, "{body}");
+    assert!(
+        saved.is_file(),
+        "the saved vehicle was deleted with the run"
+    );
+    assert!(!vehicles.join("summary.json").exists());
+    assert!(!vehicles.join("timeseries.csv").exists());
+}

@@ -54,6 +54,50 @@ pub fn find_library(exe: &Path) -> Result<PathBuf, String> {
         })
 }
 
+/// Largest FMU binary read, bytes.
+const MAX_LIBRARY_BYTES: u64 = 512 << 20;
+
+/// The FMI functions an FMU binary must export (their names are in its symbol table).
+const REQUIRED_SYMBOLS: [&str; 3] = ["fmi2Instantiate", "fmi2DoStep", "fmi2FreeInstance"];
+
+/// Reads the FMU binary, refusing what is not one: a file that is no shared library of this
+/// platform (by its magic number) or that does not export the FMI 2.0 functions. (`--library
+/// /etc/passwd` once packed any file.)
+pub fn read_library(path: &Path) -> Result<Vec<u8>, String> {
+    let name = path.display();
+    let meta = std::fs::metadata(path).map_err(|e| format!("{name}: {e}"))?;
+    if !meta.is_file() || meta.len() > MAX_LIBRARY_BYTES {
+        return Err(format!(
+            "{name}: not an FMU binary (expected a shared library file of at most {} MiB)",
+            MAX_LIBRARY_BYTES >> 20
+        ));
+    }
+    let lib = std::fs::read(path).map_err(|e| format!("{name}: {e}"))?;
+    let magic_ok = if cfg!(target_os = "windows") {
+        lib.starts_with(b"MZ")
+    } else if cfg!(target_os = "macos") {
+        lib.starts_with(&[0xcf, 0xfa, 0xed, 0xfe]) || lib.starts_with(&[0xca, 0xfe, 0xba, 0xbe])
+    } else {
+        lib.starts_with(b"\x7fELF")
+    };
+    if !magic_ok {
+        return Err(format!(
+            "{name}: not a shared library of this platform (expected {}{MODEL_IDENTIFIER}{}, built by `cargo build --release -p drivelab-fmu`)",
+            std::env::consts::DLL_PREFIX,
+            std::env::consts::DLL_SUFFIX
+        ));
+    }
+    if let Some(missing) = REQUIRED_SYMBOLS
+        .iter()
+        .find(|s| !lib.windows(s.len()).any(|w| w == s.as_bytes()))
+    {
+        return Err(format!(
+            "{name}: a shared library, but it exports no `{missing}`: not an FMI 2.0 FMU binary"
+        ));
+    }
+    Ok(lib)
+}
+
 /// What goes into an FMU.
 pub struct Export<'a> {
     pub model_name: &'a str,
@@ -83,7 +127,7 @@ pub fn export(e: &Export, out: &Path) -> Result<usize, String> {
         },
         &inst.vars,
     );
-    let lib = std::fs::read(e.library).map_err(|err| format!("{}: {err}", e.library.display()))?;
+    let lib = read_library(e.library)?;
     let (folder, file) = platform();
     let dir = out
         .parent()

@@ -148,9 +148,111 @@ fn round_sig(x: f64) -> f64 {
     (x * k).round() / k
 }
 
+/// Every file a run writes into its folder (`run`, `hils`, `whtc`, `realtime`); what
+/// [`remove_run_files`] removes.
+pub const RUN_FILES: &[&str] = &[
+    "summary.json",
+    "timeseries.csv",
+    "timeseries.parquet",
+    "vecto_summary.csv",
+    "vehicle.toml",
+    "hils.json",
+    "engine_profile_10hz.csv",
+    "engine_profile_1hz.csv",
+    "whtc.json",
+    "whtc.html",
+    "whtc_reference.csv",
+];
+
+/// Removes what a run wrote into `dir` — the [`RUN_FILES`] there, as plain files — and
+/// then `dir` itself if that left it empty. Nothing else in it is touched: a run written
+/// into a folder of other files (`--out` a vehicles folder) takes only its own files away.
+/// Returns how many files it removed.
+pub fn remove_run_files(dir: &Path) -> Result<usize, IoError> {
+    let mut n = 0;
+    for f in RUN_FILES {
+        let p = dir.join(f);
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_file() => {
+                std::fs::remove_file(&p).map_err(fs_err(&p))?;
+                n += 1;
+            }
+            _ => {}
+        }
+    }
+    // Only an empty folder goes (remove_dir refuses any other).
+    let _ = std::fs::remove_dir(dir);
+    Ok(n)
+}
+
+/// A name (a vehicle's, a cycle's) made one safe folder-name component: letters, digits, `-`,
+/// `_` and inner `.` kept, every other character (a `/`, `\\`, a space, a control character)
+/// `_`, no leading `.`; never empty. So `../../x` or `/etc` cannot lead a run's output
+/// folder out of the workspace.
+pub fn folder_name(name: &str) -> String {
+    let mapped: String = name
+        .chars()
+        .take(80)
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let trimmed = mapped.trim_start_matches('.');
+    if trimmed.is_empty() {
+        "_".to_string()
+    } else {
+        trimmed.to_string()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A run's files go, other files stay, and the folder only goes when it is empty.
+    #[test]
+    fn removing_a_run_takes_only_its_own_files() {
+        let ws = tempfile::tempdir().unwrap();
+        let shared = ws.path().join("vehicles");
+        std::fs::create_dir_all(shared.join("sub")).unwrap();
+        for f in ["summary.json", "timeseries.csv", "my-bus.toml"] {
+            std::fs::write(shared.join(f), "x").unwrap();
+        }
+        assert_eq!(remove_run_files(&shared).unwrap(), 2);
+        assert!(shared.join("my-bus.toml").is_file() && shared.join("sub").is_dir());
+        assert!(!shared.join("summary.json").exists());
+        let own = ws.path().join("run");
+        std::fs::create_dir(&own).unwrap();
+        for f in RUN_FILES {
+            std::fs::write(own.join(f), "x").unwrap();
+        }
+        assert_eq!(remove_run_files(&own).unwrap(), RUN_FILES.len());
+        assert!(!own.exists());
+    }
+
+    /// Whatever the name, the folder is one component inside its parent.
+    #[test]
+    fn folder_names_stay_one_component() {
+        for (name, want) in [
+            ("city-bus", "city-bus"),
+            ("../../../../x", "_.._.._.._x"),
+            ("/etc/passwd", "_etc_passwd"),
+            ("..", "_"),
+            ("", "_"),
+            ("a b\tc", "a_b_c"),
+            ("bus v1.2", "bus_v1.2"),
+        ] {
+            let f = folder_name(name);
+            assert_eq!(f, want, "{name:?}");
+            let p = std::path::Path::new("ws").join(&f);
+            assert_eq!(p.parent(), Some(std::path::Path::new("ws")), "{name:?}");
+            assert_eq!(p.components().count(), 2, "{name:?}");
+        }
+    }
 
     #[test]
     fn trace_round_trips_through_csv_and_write_is_atomic() {

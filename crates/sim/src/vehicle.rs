@@ -142,6 +142,27 @@ pub enum Transmission<'a> {
     },
 }
 
+/// Longest vehicle name, characters.
+pub const MAX_NAME_CHARS: usize = 80;
+
+/// A vehicle's name labels its results (and, made a safe folder name, their folder): it must
+/// say something, fit on a line and print as itself.
+pub fn check_vehicle_name(name: &str) -> Result<(), CoreError> {
+    let expected = format!(
+        "a name of 1 to {MAX_NAME_CHARS} printable characters (letters, digits, '-', '_' suit a folder name best)"
+    );
+    let n = name.chars().count();
+    if name.trim().is_empty() || n > MAX_NAME_CHARS || name.chars().any(char::is_control) {
+        let shown = if n > MAX_NAME_CHARS {
+            format!("{n} characters")
+        } else {
+            format!("{name:?}")
+        };
+        return Err(CoreError::param("name", shown, expected));
+    }
+    Ok(())
+}
+
 impl VehicleParams {
     /// Validates every component (the same checks `drivelab check` reports).
     pub fn validate(&self) -> Result<(), CoreError> {
@@ -500,6 +521,7 @@ impl Vehicle {
 
     /// As [`Vehicle::build`], assembled as `how` says (the fast paths' cross-checks).
     pub fn build_with(p: &VehicleParams, how: Assembly) -> Result<Self, CoreError> {
+        check_vehicle_name(&p.name)?;
         check_min("fuel.density_kg_per_l", p.fuel.density_kg_per_l, 0.0, false)?;
         check_min("fuel.co2_kg_per_kg", p.fuel.co2_kg_per_kg, 0.0, true)?;
         check_min(

@@ -542,9 +542,11 @@ async fn delete_run(State(s): S, UrlPath(id): UrlPath<String>) -> ApiResult {
             .map_err(ApiError::internal)?
             .iter()
             .any(|o| o.id != r.id && o.dir == r.dir);
+        // Only what the run wrote goes (a run whose --out was the vehicles folder must not
+        // take the saved vehicles with it).
         if !shared && inside(&s.workspace, &dir) {
-            std::fs::remove_dir_all(&dir)
-                .map_err(|e| ApiError::internal(format!("{}: {e}", dir.display())))?;
+            drivelab_io::results::remove_run_files(&dir)
+                .map_err(|e| ApiError::internal(e.to_string()))?;
         }
         s.catalog.delete(r.id).map_err(ApiError::internal)?;
         Ok(())
