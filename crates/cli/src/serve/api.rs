@@ -87,6 +87,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/api/compare/report.html", get(compare_report))
         .route("/api/files/{*path}", get(workspace_file))
         .fallback(|| async { ApiError::new(StatusCode::NOT_FOUND, "no such page or API route") })
+        .layer(axum::middleware::from_fn(super::guard::guard))
         .with_state(state)
 }
 
@@ -392,6 +393,14 @@ fn check(field: &str, v: Option<f64>, lo: f64, hi: f64, unit: &str) -> Result<()
     }
 }
 
+/// Most UI runs at a time.
+pub const MAX_UI_RUNS: usize = 4;
+/// Most rows a UI run records (every signal: a few hundred MB at most).
+pub const MAX_UI_ROWS: f64 = 1.2e6;
+/// Durations assumed for the bound where the request gives none: a mission, a scenario, s.
+const MISSION_S_BOUND: f64 = 20_000.0;
+const SCENARIO_S_BOUND: f64 = 600.0;
+
 async fn start_run(State(s): S, body: Bytes) -> ApiResult {
     let r: StartRun = parse(&body)?;
     let st = &r.settings;
@@ -438,6 +447,40 @@ async fn start_run(State(s): S, body: Bytes) -> ApiResult {
             }
             _ => {}
         }
+    }
+    // Bounded work: a few runs at a time, each recording a bounded number of rows (one API
+    // run of an hour at 1 kHz once took 1.8 GB of the server's memory).
+    let seconds = match (r.scenario.as_str(), &r.mission) {
+        (_, _) if st.duration_s.is_some() => st.duration_s.unwrap_or_default(),
+        ("drive-cycle", Some(_)) => MISSION_S_BOUND,
+        ("drive-cycle", None) => drivelab_io::cycle_csv::load_cycle(&cycle)
+            .map(|c| c.duration())
+            .unwrap_or(MISSION_S_BOUND),
+        _ => SCENARIO_S_BOUND,
+    };
+    let rows = seconds * st.record_hz.unwrap_or(10.0);
+    if rows > MAX_UI_ROWS {
+        return Err(ApiError::field(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "settings.record_hz",
+            format!(
+                "{seconds:.0} s at {} Hz is {rows:.0} recorded rows; a UI run records at most {MAX_UI_ROWS:.0} (lower record_hz, or use `drivelab run`)",
+                st.record_hz.unwrap_or(10.0)
+            ),
+        ));
+    }
+    let running = s
+        .catalog
+        .list()
+        .map_err(ApiError::internal)?
+        .iter()
+        .filter(|x| x.source == "ui" && x.status == "running")
+        .count();
+    if running >= MAX_UI_RUNS {
+        return Err(ApiError::new(
+            StatusCode::TOO_MANY_REQUESTS,
+            format!("{running} UI runs are running; at most {MAX_UI_RUNS} at a time (wait for one, or cancel one)"),
+        ));
     }
     let id = blocking(move || {
         let (_, vehicle_arg) = vehicles::resolve(&s.workspace, &r.vehicle)?;

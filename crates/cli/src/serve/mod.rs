@@ -17,6 +17,7 @@
 //! rows (`drivelab_io::catalog`), so the CLI and the UI see each other's runs.
 
 pub mod api;
+pub mod guard;
 pub mod live;
 pub mod vehicles;
 

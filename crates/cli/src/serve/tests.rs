@@ -30,6 +30,7 @@ async fn call(app: &axum::Router, method: &str, uri: &str, body: &str) -> (Statu
     let req = Request::builder()
         .method(method)
         .uri(uri)
+        .header("host", "127.0.0.1:8080")
         .header("content-type", "application/json")
         .body(Body::from(body.to_string()))
         .unwrap();
