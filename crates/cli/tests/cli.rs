@@ -232,7 +232,7 @@ fn bad_cycles_name_file_line_and_column() {
 #[test]
 fn bad_flags_are_refused_with_a_reason() {
     let e = stderr_of(&["run", "--step-ms", "0"]);
-    assert!(e.contains("step") && e.contains("(0, 100] ms"), "{e}");
+    assert!(e.contains("step") && e.contains("[0.001, 100] ms"), "{e}");
     let e = stderr_of(&["run", "--override", "Engine_Speed_rpn=5"]);
     assert!(
         e.contains("Engine_Speed_rpn") && e.contains("Engine_Speed_rpm"),

@@ -264,3 +264,33 @@ fn fmu_packs_only_an_fmu_binary() {
     );
     assert!(!out.exists(), "nothing written");
 }
+
+/// Work without bound (a cruise of 1e12 s once aborted allocating 80 GB; a step of 1e-9 ms ran
+/// for hours) is refused up front, stating the limit and how to stay within it.
+#[test]
+fn unbounded_work_is_refused_with_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let long = write(dir.path(), "long.csv", "time_s,speed_kmh\n0,0\n1e9,0\n");
+    let week = write(dir.path(), "week.csv", "time_s,speed_kmh\n0,0\n1e6,0\n");
+    refused(
+        &["run", "--scenario", "cruise", "--duration-s", "1e12"],
+        &["run length", "steps", "at most 3e9 steps", "a longer step"],
+    );
+    refused(
+        &["run", "--step-ms", "1e-9"],
+        &["step = 1.0000000000000003e-9 ms", "[0.001, 100] ms"],
+    );
+    refused(&["run", "--cycle", &long], &["run length", "1.000e9 s"]);
+    refused(
+        &[
+            "run",
+            "--cycle",
+            &week,
+            "--record",
+            "all",
+            "--record-hz",
+            "1000",
+        ],
+        &["recording", "GB", "--record-hz"],
+    );
+}

@@ -119,6 +119,13 @@ pub struct Simulation {
     shifts: Option<ShiftMonitor>,
 }
 
+/// Shortest model step, s (1 µs: below it a run takes hours and rounding eats the physics).
+pub const MIN_STEP_S: f64 = 1e-6;
+/// Most steps of one run (a month of driving at 1 ms takes ~10 min at 5,000× real time).
+pub const MAX_STEPS: u64 = 3_000_000_000;
+/// Most memory the recording of one run may take, bytes.
+pub const MAX_RECORD_BYTES: f64 = 4e9;
+
 impl Simulation {
     /// Assembles a run on a time-based cycle; fails on invalid parameters, an unknown signal
     /// or a bad step.
@@ -174,11 +181,25 @@ impl Simulation {
         total_steps: u64,
         cfg: &RunConfig,
     ) -> Result<Self, CoreError> {
-        if !(cfg.step_s.is_finite() && cfg.step_s > 0.0 && cfg.step_s <= 0.1) {
+        if !(cfg.step_s.is_finite() && cfg.step_s >= MIN_STEP_S && cfg.step_s <= 0.1) {
             return Err(CoreError::param(
                 "step",
-                format!("{} ms", cfg.step_s * 1e3),
-                "a step in (0, 100] ms",
+                format!("{} ms", drivelab_models::params::shown(cfg.step_s * 1e3)),
+                "a step in [0.001, 100] ms",
+            ));
+        }
+        if total_steps > MAX_STEPS {
+            return Err(CoreError::param(
+                "run length",
+                format!(
+                    "{total_steps} steps ({:.3e} s at {} ms)",
+                    total_steps as f64 * cfg.step_s,
+                    cfg.step_s * 1e3
+                ),
+                format!(
+                    "at most {MAX_STEPS:.0e} steps (about {:.0} days at 1 ms): a shorter cycle or duration, or a longer step",
+                    MAX_STEPS as f64 * 1e-3 / 86_400.0
+                ),
             ));
         }
         if !(cfg.record_hz.is_finite()
@@ -248,6 +269,23 @@ impl Simulation {
             Targets::Time { .. } => total_steps / every + 2,
             Targets::Distance(_) => total_steps / every / 2 + 2,
         };
+        let bytes = (expected as f64) * ((ids.len() + 1) * 8) as f64;
+        if bytes > MAX_RECORD_BYTES {
+            return Err(CoreError::param(
+                "recording",
+                format!(
+                    "{} signals at {} Hz over {:.0} s = {:.1} GB",
+                    ids.len(),
+                    cfg.record_hz,
+                    total_steps as f64 * cfg.step_s,
+                    bytes / 1e9
+                ),
+                format!(
+                    "at most {:.0} GB in memory: fewer signals (--record) or a lower rate (--record-hz)",
+                    MAX_RECORD_BYTES / 1e9
+                ),
+            ));
+        }
         let recorder = Recorder::new(reg, ids, every, expected as usize);
         let shifts = ShiftMonitor::connect(&vehicle.registry);
         let mut sim = Self {
