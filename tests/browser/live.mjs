@@ -2,14 +2,11 @@
 // runs in real time the page receives samples over the WebSocket (speed vs target, engine
 // speed, gear, fuel rate) and the overrun and link counters, and shows the end of the run.
 // Fails on any console error. Usage: node live.mjs <dashboard-url> <out-dir>
-import { chromium } from "playwright-core";
+import { launch } from "./launch.mjs";
 import path from "node:path";
 
 const [url, outDir] = process.argv.slice(2);
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-sync"],
-});
+const browser = await launch();
 const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
 const errors = [];
 page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });

@@ -2,16 +2,12 @@
 // a user would see: the page loads without console errors or page errors, every chart is
 // drawn, the summary lists the runs. Screenshots go to the output folder.
 // Usage: node report.mjs <out-dir> <report.html>...
-import { chromium } from "playwright-core";
+import { launch } from "./launch.mjs";
 import path from "node:path";
 
 const [outDir, ...reports] = process.argv.slice(2);
 let passed = 0, failed = 0;
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--no-first-run", "--disable-sync"],
-});
+const browser = await launch();
 for (const file of reports) {
   const page = await browser.newPage({ viewport: { width: 1250, height: 900 } });
   const errors = [];

@@ -3,7 +3,7 @@
 // watch the live plot, open the result, run the original bus, compare the two, export the
 // CSV. Fails on any browser console error or page error. Screenshots go to <out-dir>.
 // Usage: node ui.mjs <base-url> <out-dir>
-import { chromium } from "playwright-core";
+import { launch } from "./launch.mjs";
 import fs from "node:fs";
 import path from "node:path";
 
@@ -20,11 +20,7 @@ for (let i = 0; ; i++) {
   await new Promise((r) => setTimeout(r, 200));
 }
 
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--no-first-run", "--disable-sync"],
-});
+const browser = await launch();
 const context = await browser.newContext({ viewport: { width: 1400, height: 1000 }, acceptDownloads: true });
 const page = await context.newPage();
 page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
