@@ -821,8 +821,23 @@ fn finish_run(
         cycle,
         outcome,
     } = run_scenario(a, params, cfg, watch)?;
+    // A result that is no number is no result: refused, not written and marked done.
+    let tr = &result.trace;
+    if let Some((c, r)) = tr.first_non_finite() {
+        return Err(format!(
+            "the simulation left the physical range: {} = {} at t = {:.3} s (a parameter, cycle value, override or fault far beyond what is physical?); no results written",
+            tr.names[c], tr.columns[c][r], tr.time[r]
+        )
+        .into());
+    }
     let ctx = run_context(params, &cycle, &result, wall);
     let summary = summarize(&result.trace, &ctx);
+    if let Some(key) = non_finite_metric(&summary) {
+        return Err(format!(
+            "the run's {key} is not a finite number (an input far beyond what is physical: an override or fault of a measured signal?); no results written"
+        )
+        .into());
+    }
     let mut json = serde_json::to_value(&summary)?;
     json["scenario"] = serde_json::Value::String(a.scenario.clone());
     if let Some(o) = &outcome {
@@ -845,6 +860,32 @@ fn finish_run(
         signals: result.trace.names.len(),
         hz,
     })
+}
+
+/// The first metric of a summary that is not a finite number, as a dotted key. (JSON would
+/// write it as `null`; TOML keeps `nan` and `inf`, so the summary is walked as TOML.)
+fn non_finite_metric(summary: &Summary) -> Option<String> {
+    fn walk(v: &toml::Value, key: &str) -> Option<String> {
+        let sub = |k: &str| {
+            if key.is_empty() {
+                k.to_string()
+            } else {
+                format!("{key}.{k}")
+            }
+        };
+        match v {
+            toml::Value::Float(x) if !x.is_finite() => Some(key.to_string()),
+            toml::Value::Table(t) => t.iter().find_map(|(k, x)| walk(x, &sub(k))),
+            toml::Value::Array(a) => a
+                .iter()
+                .enumerate()
+                .find_map(|(i, x)| walk(x, &sub(&i.to_string()))),
+            _ => None,
+        }
+    }
+    toml::Value::try_from(summary)
+        .ok()
+        .and_then(|v| walk(&v, ""))
 }
 
 fn run(a: &RunArgs) -> Res {

@@ -294,3 +294,57 @@ fn unbounded_work_is_refused_with_the_limit() {
         &["recording", "GB", "--record-hz"],
     );
 }
+
+/// Inputs far beyond the physical (a drag area or auxiliary power of 1e300, a measured speed
+/// overridden or faulted to 1e300) once gave NaN or null in summary.json, marked done with
+/// exit 0: such a run is refused, nothing is written, and the catalog row says failed.
+#[test]
+fn a_run_that_leaves_the_physical_range_is_refused_not_done() {
+    let dir = tempfile::tempdir().unwrap();
+    let cycle = write(dir.path(), "short.csv", SHORT);
+    let preset = include_str!("../../../data/presets/city-bus.toml");
+    let cda = write(
+        dir.path(),
+        "cda.toml",
+        &preset.replacen("cda_m2 = 5.6", "cda_m2 = 1e300 #", 1),
+    );
+    let aux = preset
+        .lines()
+        .map(|l| {
+            if l.starts_with("power_w = ") {
+                "power_w = 1e300".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(aux.contains("power_w = 1e300"));
+    let aux = write(dir.path(), "aux.toml", &aux);
+    let cases: [&[&str]; 4] = [
+        &["--vehicle", &cda],
+        &["--vehicle", &aux],
+        &["--override", "Vehicle_Speed_kmh=1e300"],
+        &["--fault", "scale:Vehicle_Speed_kmh=1e300"],
+    ];
+    for (k, extra) in cases.iter().enumerate() {
+        let out = dir.path().join(format!("out{k}"));
+        let o = drivelab()
+            .args(["run", "--quiet", "--cycle", &cycle])
+            .args(*extra)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains("no results written"), "{extra:?}: {err}");
+        assert!(!out.join("summary.json").exists(), "{extra:?}");
+    }
+    let runs = drivelab_io::catalog::Catalog::open(&common::workspace())
+        .unwrap()
+        .list()
+        .unwrap();
+    assert_eq!(runs.len(), 4);
+    assert!(runs.iter().all(|r| r.status == "failed"), "{runs:?}");
+}

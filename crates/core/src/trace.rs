@@ -16,6 +16,16 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// The earliest sample that is not a finite number — (column, row) — if any: a run whose
+    /// physics left the representable range (a parameter or an input far beyond physical).
+    pub fn first_non_finite(&self) -> Option<(usize, usize)> {
+        self.columns
+            .iter()
+            .enumerate()
+            .filter_map(|(c, col)| col.iter().position(|x| !x.is_finite()).map(|r| (c, r)))
+            .min_by_key(|&(_, r)| r)
+    }
+
     /// The column of a signal, if it was recorded.
     pub fn column(&self, name: &str) -> Option<&[f64]> {
         self.names
