@@ -81,13 +81,22 @@ impl Component {
     }
 }
 
+/// The instances alive now (their addresses): every call checks its handle against them, so
+/// a host that frees an instance twice or calls it after freeing gets `fmi2Error`, not a
+/// dangling pointer (a crash of the host).
+static LIVE: std::sync::Mutex<Vec<usize>> = std::sync::Mutex::new(Vec::new());
+
+fn live(c: *mut c_void) -> bool {
+    LIVE.lock().is_ok_and(|l| l.contains(&(c as usize)))
+}
+
 /// Runs `f` on the component behind `c`, mapping `Err` to `fmi2Error` (logged) and a panic to
 /// `fmi2Fatal`.
 unsafe fn with(c: *mut c_void, f: impl FnOnce(&mut Component) -> Result<Status, String>) -> Status {
-    if c.is_null() {
+    if c.is_null() || !live(c) {
         return ERROR;
     }
-    // SAFETY: `c` came from fmi2Instantiate and is not freed (the importer's contract).
+    // SAFETY: `c` is a live instance made by fmi2Instantiate (checked just above).
     let comp = unsafe { &mut *(c as *mut Component) };
     match catch_unwind(AssertUnwindSafe(|| f(comp))) {
         Ok(Ok(s)) => s,
@@ -179,13 +188,19 @@ pub unsafe extern "C" fn fmi2Instantiate(
         Instance::from_resources(&dir)
     }));
     match made {
-        Ok(Ok(instance)) => Box::into_raw(Box::new(Component {
-            instance,
-            name,
-            logger,
-            env,
-            logging_on: logging_on != 0,
-        })) as *mut c_void,
+        Ok(Ok(instance)) => {
+            let c = Box::into_raw(Box::new(Component {
+                instance,
+                name,
+                logger,
+                env,
+                logging_on: logging_on != 0,
+            })) as *mut c_void;
+            if let Ok(mut l) = LIVE.lock() {
+                l.push(c as usize);
+            }
+            c
+        }
         Ok(Err(e)) => {
             log_to(logger, env, &name, ERROR, &e);
             std::ptr::null_mut()
@@ -205,8 +220,13 @@ pub unsafe extern "C" fn fmi2Instantiate(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: *mut c_void) {
-    if !c.is_null() {
-        // SAFETY: made by Box::into_raw in fmi2Instantiate, freed once.
+    let was_live = LIVE.lock().is_ok_and(|mut l| {
+        let k = l.iter().position(|&x| x == c as usize);
+        k.map(|k| l.swap_remove(k)).is_some()
+    });
+    if was_live {
+        // SAFETY: made by Box::into_raw in fmi2Instantiate and still live (removed from LIVE
+        // just now, so freed once).
         drop(unsafe { Box::from_raw(c as *mut Component) });
     }
 }

@@ -222,7 +222,7 @@ impl Instance {
 
     /// `fmi2SetupExperiment`: the FMU starts where its cycle starts, at 0 s.
     pub fn setup(&mut self, start_time: f64) -> Result<(), String> {
-        if start_time.abs() > 1e-12 {
+        if start_time.is_nan() || start_time.abs() > 1e-12 {
             return Err(format!(
                 "start time {start_time} s: this FMU starts at 0 s, the start of its cycle"
             ));
@@ -318,10 +318,17 @@ impl Instance {
         if !(dt.is_finite() && dt >= 0.0) {
             return Err(format!("communication step {dt} s: expected a step ≥ 0"));
         }
-        if (t - self.sim.time()).abs() > 0.5 * h {
+        if t.is_nan() || (t - self.sim.time()).abs() > 0.5 * h {
             return Err(format!(
                 "communication point {t} s is not the model time {} s",
                 self.sim.time()
+            ));
+        }
+        let stop = self.sim.total_steps() as f64 * h;
+        if t + dt > stop + 0.5 * h {
+            return Err(format!(
+                "communication step to {} s runs past the end of the cycle at {stop} s (the FMU's stop time)",
+                t + dt
             ));
         }
         self.apply_inputs();

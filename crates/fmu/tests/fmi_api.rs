@@ -220,3 +220,50 @@ fn misuse_is_refused_never_a_crash() {
         fmi2FreeInstance(c);
     }
 }
+
+/// A host that frees an instance twice, or calls it after freeing it, once crashed itself
+/// (SIGSEGV on a dangling pointer): every call checks its handle, so these get `fmi2Error`
+/// and the host goes on; a live instance beside them is untouched.
+#[test]
+fn a_freed_instance_is_refused_not_a_crash() {
+    let f = setup();
+    let c = instantiate(&f, &f.guid, 1);
+    let other = instantiate(&f, &f.guid, 1);
+    assert!(!c.is_null() && !other.is_null());
+    unsafe {
+        for x in [c, other] {
+            assert_eq!(fmi2SetupExperiment(x, 0, 0.0, 0.0, 0, 0.0), OK);
+            assert_eq!(fmi2EnterInitializationMode(x), OK);
+            assert_eq!(fmi2ExitInitializationMode(x), OK);
+        }
+        fmi2FreeInstance(c);
+        fmi2FreeInstance(c); // the second free does nothing
+        assert_eq!(fmi2DoStep(c, 0.0, 0.1, 1), ERROR);
+        assert_eq!(fmi2Terminate(c), ERROR);
+        let mut v = 0.0;
+        assert_eq!(fmi2GetReal(c, &0, 1, &mut v), ERROR);
+        assert_eq!(
+            fmi2DoStep(other, 0.0, 0.1, 1),
+            OK,
+            "the other instance runs on"
+        );
+        // A NaN communication point, and a step past the cycle's end (70 s; it once ran on
+        // for ever, growing), are refused.
+        assert_eq!(fmi2DoStep(other, f64::NAN, 0.1, 1), ERROR);
+        assert_eq!(fmi2DoStep(other, 0.1, 1e9, 1), ERROR);
+        assert_eq!(fmi2DoStep(other, 0.1, 69.9, 1), OK, "to the end exactly");
+        fmi2FreeInstance(other);
+        let nan_start = instantiate(&f, &f.guid, 1);
+        assert_eq!(
+            fmi2SetupExperiment(nan_start, 0, 0.0, f64::NAN, 0, 0.0),
+            ERROR
+        );
+        fmi2FreeInstance(nan_start);
+        // A handle that never was an instance.
+        let mut junk = [0u8; 64];
+        assert_eq!(
+            fmi2DoStep(junk.as_mut_ptr() as *mut c_void, 0.0, 0.1, 1),
+            ERROR
+        );
+    }
+}
