@@ -164,6 +164,7 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let s = stop.clone();
+        // Ctrl-C, SIGTERM and SIGHUP (ctrlc's `termination`) all stop the run cleanly.
         ctrlc::set_handler(move || s.store(true, Ordering::Relaxed))
             .map_err(|e| format!("cannot install the Ctrl-C handler: {e}"))?;
     }
@@ -220,12 +221,24 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
         "priority": priority,
     });
     let saved = save_outputs(&out, &json, &summary, &r.trace, &params);
-    match &saved {
-        Ok(()) => row.done(&crate::headline(&json)),
-        Err(e) => row.failed(&e.to_string()),
-    }
+    // A run stopped by Ctrl-C or SIGTERM keeps what it drove (its files are written) but is
+    // not a completed run: the catalog says cancelled.
+    let status = match (&saved, outcome.interrupted) {
+        (Ok(()), false) => {
+            row.done(&crate::headline(&json));
+            "done"
+        }
+        (Ok(()), true) => {
+            row.cancelled();
+            "cancelled"
+        }
+        (Err(e), _) => {
+            row.failed(&e.to_string());
+            "failed"
+        }
+    };
     if let Some(l) = &dashboard {
-        l.finish(if saved.is_ok() { "done" } else { "failed" }, "");
+        l.finish(status, "");
         // Let the dashboard's last message go out before the process ends.
         std::thread::sleep(std::time::Duration::from_millis(300));
     }
@@ -243,7 +256,7 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
             p.lateness_p99_us,
             p.lateness_p999_us,
             p.lateness_max_us,
-            if outcome.interrupted { " (stopped by Ctrl-C)" } else { "" }
+            if outcome.interrupted { " (stopped by Ctrl-C or SIGTERM)" } else { "" }
         );
         if let Some(l) = &outcome.link {
             println!(

@@ -169,3 +169,36 @@ fn the_live_dashboard_serves_the_run_while_it_goes_and_the_catalog_records_it() 
     assert_eq!(row.status, "done", "{row:?}");
     assert!(std::path::Path::new(&row.dir).join("summary.json").exists());
 }
+
+/// `kill -TERM` (a test bench's stop, a service manager) stops a real-time run as Ctrl-C does:
+/// what it drove is saved, marked interrupted, and the catalog row says cancelled, not done.
+#[test]
+fn sigterm_stops_the_run_cleanly_and_the_catalog_says_cancelled() {
+    let ws = tempfile::tempdir().unwrap();
+    let out = ws.path().join("rt");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_drivelab"))
+        .args(["realtime", "--quiet", "--duration-s", "30", "--workspace"])
+        .arg(ws.path())
+        .arg("--out")
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let sent = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["realtime"]["interrupted"], true);
+    assert!(s["duration_s"].as_f64().unwrap() < 30.0);
+    let runs = drivelab_io::catalog::Catalog::open(ws.path())
+        .unwrap()
+        .list()
+        .unwrap();
+    assert_eq!(runs.len(), 1);
+    assert_eq!(runs[0].status, "cancelled", "{:?}", runs[0]);
+}
