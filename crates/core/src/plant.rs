@@ -446,8 +446,12 @@ impl PlantState {
     /// Copies the drivetrain's speeds into the fixed mirror.
     #[inline(always)]
     fn sync_speeds(&mut self) {
-        let nb = self.n_bodies;
-        self.speed[..nb].copy_from_slice(&self.dt.speeds()[..nb]);
+        // An element-wise loop: for the few bodies a vehicle has, a `memcpy` call costs more
+        // than the copy.
+        let src = self.dt.speeds();
+        for (d, s) in self.speed[..self.n_bodies].iter_mut().zip(src) {
+            *d = *s;
+        }
     }
     fn body_inertia(&self, body: usize) -> f64 {
         let mut j = 0.0;
@@ -1087,7 +1091,9 @@ impl<S: ComponentSet> Plant<S> {
             st.inv_h = 1.0 / h;
         }
         let nb = st.n_bodies;
-        st.start_speed[..nb].copy_from_slice(&st.speed[..nb]);
+        for k in 0..nb {
+            st.start_speed[ix::<MAX_SHAFTS>(k)] = st.speed[ix::<MAX_SHAFTS>(k)];
+        }
         st.dt.inputs.torque.iter_mut().for_each(|t| *t = 0.0);
         st.dt.inputs.ground.iter_mut().for_each(|g| *g = 0.0);
         for t in st.torques[..st.n_torques].iter_mut() {

@@ -67,14 +67,13 @@ pub fn write_trace_csv(path: &Path, trace: &Trace) -> Result<(), IoError> {
         let mut header = vec!["time_s".to_string()];
         header.extend(trace.names.iter().cloned());
         c.write_record(&header)?;
-        let mut row: Vec<String> = Vec::with_capacity(header.len());
+        let mut num = Number::default();
         for i in 0..trace.len() {
-            row.clear();
-            row.push(format!("{}", round_sig(trace.time[i])));
+            c.write_field(num.format(round_sig(trace.time[i])))?;
             for col in &trace.columns {
-                row.push(format!("{}", round_sig(col[i])));
+                c.write_field(num.format(round_sig(col[i])))?;
             }
-            c.write_record(&row)?;
+            c.write_record(None::<&[u8]>)?;
         }
         c.flush()?;
         Ok(())
@@ -133,6 +132,26 @@ pub fn read_summary(run_dir: &Path) -> Result<serde_json::Value, IoError> {
             format!("{e} (expected the summary.json drivelab run writes)"),
         )
     })
+}
+
+/// Formats a number for a CSV cell without allocating: an integral value (|x| < 2⁵³) as an
+/// integer (`3`, not `3.0`: gears, counts, flags), anything else as the shortest text that
+/// reads back to the same `f64` (ryu). Display's output would be the same digits, ~5× slower
+/// through `format!`, and an allocation per cell.
+#[derive(Default)]
+struct Number {
+    float: ryu::Buffer,
+    int: itoa::Buffer,
+}
+
+impl Number {
+    fn format(&mut self, x: f64) -> &[u8] {
+        if x.fract() == 0.0 && x.abs() < 9.007_199_254_740_992e15 {
+            self.int.format(x as i64).as_bytes()
+        } else {
+            self.float.format(x).as_bytes()
+        }
+    }
 }
 
 /// Ten significant digits: enough for every signal, and files stay diff-friendly.
@@ -212,6 +231,43 @@ pub fn folder_name(name: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every finite number's CSV text reads back to the same value; integral values are
+    /// written as integers.
+    #[test]
+    fn csv_numbers_read_back_exactly() {
+        use proptest::prelude::*;
+        let mut n = Number::default();
+        for (x, want) in [(3.0, "3"), (-2.0, "-2"), (0.0, "0"), (0.5, "0.5"), (1e300, "1e300")] {
+            assert_eq!(std::str::from_utf8(n.format(x)).unwrap(), want);
+        }
+        proptest!(ProptestConfig::with_cases(20_000), |(bits in any::<u64>())| {
+            let x = f64::from_bits(bits);
+            prop_assume!(x.is_finite());
+            let mut n = Number::default();
+            let text = std::str::from_utf8(n.format(x)).unwrap().to_string();
+            let back: f64 = text.parse().unwrap();
+            prop_assert_eq!(back, x, "{} → {}", x, text);
+        });
+    }
+
+    /// Written and read back, a trace is the same to ten significant digits.
+    #[test]
+    fn trace_csv_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let tr = Trace {
+            time: vec![0.0, 0.1, 0.2],
+            names: vec!["a".into(), "b c".into()],
+            columns: vec![vec![1.0, -2.5, 1.234_567_890_123], vec![1e-9, 3.0e7, 0.0]],
+        };
+        let p = dir.path().join("t.csv");
+        write_trace_csv(&p, &tr).unwrap();
+        let back = read_trace_csv(&p).unwrap();
+        assert_eq!(back.names, tr.names);
+        assert_eq!(back.time, tr.time);
+        assert_eq!(back.columns[0], vec![1.0, -2.5, 1.234_567_89]);
+        assert_eq!(back.columns[1], tr.columns[1]);
+    }
 
     /// A run's files go, other files stay, and the folder only goes when it is empty.
     #[test]
