@@ -32,7 +32,7 @@ pub fn fmu(a: &FmuArgs) -> Res {
     let vehicle_toml = vehicle_file::to_toml(&params)?;
     let cycle_text = match embedded::cycle(&a.cycle) {
         Some(t) => t.to_string(),
-        None => std::fs::read_to_string(&a.cycle).map_err(|e| {
+        None => drivelab_io::error::read_input_text(std::path::Path::new(&a.cycle)).map_err(|e| {
             format!(
                 "cycle `{}`: neither an embedded cycle (`drivelab list cycles`) nor a readable file: {e}",
                 a.cycle

@@ -90,8 +90,7 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
         None => None,
         Some(f) => {
             let name = f.display().to_string();
-            let text =
-                std::fs::read_to_string(f).map_err(|e| format!("{name}: cannot read: {e}"))?;
+            let text = drivelab_io::error::read_input_text(f)?;
             let iface = Interface::parse(&name, &text, &sim.vehicle.registry)?;
             let (channel, about) =
                 drivelab_rt::open::open(&iface).map_err(|e| format!("{name}: {e}"))?;

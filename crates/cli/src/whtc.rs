@@ -22,7 +22,7 @@ pub fn whtc(
         None => ("whtc".to_string(), engine_cycle_csv::WHTC.to_string()),
         Some(f) => (
             f.display().to_string(),
-            std::fs::read_to_string(f).map_err(|e| format!("{}: cannot read: {e}", f.display()))?,
+            drivelab_io::error::read_input_text(f)?,
         ),
     };
     let rows = engine_cycle_csv::parse(&name, &text)?;

@@ -348,3 +348,48 @@ fn a_run_that_leaves_the_physical_range_is_refused_not_done() {
     assert_eq!(runs.len(), 4);
     assert!(runs.iter().all(|r| r.status == "failed"), "{runs:?}");
 }
+
+/// An input without end (`/dev/zero`) or beyond the size limit is refused after the limit, with
+/// the limit and how to raise it, for every kind of input file — not read until the memory is
+/// gone.
+#[test]
+fn inputs_are_read_to_a_size_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [
+        vec!["run", "--quiet", "--vehicle", "/dev/zero"],
+        vec!["run", "--quiet", "--cycle", "/dev/zero"],
+        vec!["run", "--quiet", "--mission", "/dev/zero"],
+        vec!["check", "/dev/zero"],
+    ] {
+        let o = drivelab()
+            .args(&args)
+            .env("DRIVELAB_MAX_INPUT_MB", "2")
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("/dev/zero") && err.contains("2 MiB") && err.contains("DRIVELAB_MAX_INPUT_MB"),
+            "{args:?}: {err}"
+        );
+    }
+    // A file just over the limit, and one under it with the limit raised.
+    let big = dir.path().join("big.csv");
+    let mut text = String::from("time_s,speed_kmh\n");
+    let mut t = 0;
+    while text.len() < (1 << 20) + 10 {
+        text.push_str(&format!("{t},0\n"));
+        t += 1;
+    }
+    std::fs::write(&big, &text).unwrap();
+    let o = drivelab()
+        .args(["run", "--quiet", "--cycle"])
+        .arg(&big)
+        .env("DRIVELAB_MAX_INPUT_MB", "1")
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("larger than 1 MiB"));
+}

@@ -90,10 +90,7 @@ pub fn load_cycle(name_or_path: &str) -> Result<DriveCycle, IoError> {
             return Ok(c);
         }
     }
-    let text = std::fs::read_to_string(path).map_err(|source| IoError::Fs {
-        path: path.into(),
-        source,
-    })?;
+    let text = crate::error::read_input_text(path)?;
     parse_cycle(&text, stem, &path.display().to_string())
 }
 

@@ -89,10 +89,7 @@ pub fn load_mission(name_or_path: &str) -> Result<Mission, IoError> {
             return Ok(m);
         }
     }
-    let text = std::fs::read_to_string(path).map_err(|source| IoError::Fs {
-        path: path.into(),
-        source,
-    })?;
+    let text = crate::error::read_input_text(path)?;
     parse_mission(&text, stem, &path.display().to_string())
 }
 

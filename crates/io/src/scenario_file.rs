@@ -39,10 +39,7 @@ pub struct ScenarioFile {
 
 /// Reads a scenario file, resolving relative paths against its folder.
 pub fn load_scenario_file(path: &Path) -> Result<ScenarioFile, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|source| IoError::Fs {
-        path: path.into(),
-        source,
-    })?;
+    let text = crate::error::read_input_text(path)?;
     let mut f: ScenarioFile = toml::from_str(&text).map_err(|e| {
         IoError::content(
             path.display().to_string(),

@@ -61,10 +61,7 @@ pub fn parse_time_tables(text: &str, source_name: &str) -> Result<Vec<(String, T
 
 /// Reads a time-table CSV file.
 pub fn load_time_tables(path: &Path) -> Result<Vec<(String, Table1D)>, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|source| IoError::Fs {
-        path: path.into(),
-        source,
-    })?;
+    let text = crate::error::read_input_text(path)?;
     parse_time_tables(&text, &path.display().to_string())
 }
 

@@ -49,10 +49,7 @@ pub fn load_vehicle(name_or_path: &str) -> Result<VehicleParams, IoError> {
             ),
         });
     }
-    let text = std::fs::read_to_string(path).map_err(|source| IoError::Fs {
-        path: path.into(),
-        source,
-    })?;
+    let text = crate::error::read_input_text(path)?;
     parse_vehicle(&text, &path.display().to_string())
 }
 

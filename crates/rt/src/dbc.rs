@@ -155,8 +155,18 @@ impl Database {
     /// Reads and parses a DBC file.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
         let file = path.display().to_string();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("{file}: cannot read: {e}"))?;
+        // Bounded as every input file (a DBC is kilobytes; 64 MiB is far beyond any).
+        const LIMIT: u64 = 64 << 20;
+        let mut text = String::new();
+        use std::io::Read;
+        std::fs::File::open(path)
+            .and_then(|f| f.take(LIMIT + 1).read_to_string(&mut text))
+            .map_err(|e| format!("{file}: cannot read: {e}"))?;
+        if text.len() as u64 > LIMIT {
+            return Err(format!(
+                "{file}: larger than 64 MiB, the limit for a DBC file; expected a CAN database"
+            ));
+        }
         Self::parse(&file, &text)
     }
 

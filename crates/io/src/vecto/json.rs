@@ -42,11 +42,7 @@ pub fn read<T: DeserializeOwned>(path: &Path) -> Result<T, IoError> {
 
 /// Reads a VECTO file's text (BOM stripped, Latin-1 tolerated).
 pub fn read_text(path: &Path) -> Result<String, IoError> {
-    let bytes = std::fs::read(path).map_err(|source| IoError::Fs {
-        path: path.into(),
-        source,
-    })?;
-    Ok(decode(&bytes))
+    Ok(decode(&crate::error::read_input(path)?))
 }
 
 /// A file reference, resolved against `dir`; `None` for VECTO's "no file" markers.
