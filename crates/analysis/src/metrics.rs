@@ -4,8 +4,14 @@
 //! * fuel in kg and l, l/100 km, CO2 g/km (fuel × carbon factor);
 //! * gearshifts: engagements of a gear other than the last one engaged (neutral in between is
 //!   the shift itself, not a shift), and per 100 km;
-//! * trace following: RMSE and largest absolute error of the vehicle speed against the target,
-//!   over the recorded samples.
+//! * trace following: RMSE and largest absolute error of the vehicle speed against the target —
+//!   watched at every model step on a drive cycle or mission (`following`, with its verdict:
+//!   `drivelab_sim::following`), so independent of the recording rate; over the recorded samples
+//!   for the other scenarios.
+//!
+//! Per-distance figures (l/100 km, g/km, shifts per 100 km) are `null` for a run that travelled
+//! less than [`MIN_DISTANCE_KM`] forwards (a stall test, a vehicle that rolled back): the fuel
+//! it burnt is in `fuel_kg` and `fuel_l`, not hidden behind a 0 l/100 km.
 
 use serde::Serialize;
 
@@ -13,6 +19,9 @@ use crate::energy::{energy_audit, EnergyAudit};
 use drivelab_core::units::J_PER_KWH;
 
 use crate::{delta, Trace};
+
+/// Least distance a run must travel for its per-distance figures to mean something, km.
+pub const MIN_DISTANCE_KM: f64 = 0.001;
 
 /// What the trace does not say about a run.
 #[derive(Debug, Clone, PartialEq)]
@@ -31,6 +40,8 @@ pub struct RunContext {
     pub meters: Vec<drivelab_core::component::MeterSpec>,
     /// The run's shifts (watched at the model step).
     pub shifts: Vec<drivelab_core::trace::ShiftEvent>,
+    /// How it followed its cycle (watched at the model step; drive cycles and missions).
+    pub following: Option<drivelab_core::trace::Following>,
 }
 
 /// The summary of a run (`summary.json`; key names are stable).
@@ -46,10 +57,11 @@ pub struct Summary {
     pub average_speed_kmh: f64,
     pub fuel_kg: f64,
     pub fuel_l: f64,
-    pub fuel_l_per_100km: f64,
-    pub co2_g_per_km: f64,
+    /// `null` below [`MIN_DISTANCE_KM`].
+    pub fuel_l_per_100km: Option<f64>,
+    pub co2_g_per_km: Option<f64>,
     pub gearshifts: u32,
-    pub gearshifts_per_100km: f64,
+    pub gearshifts_per_100km: Option<f64>,
     pub trace_rmse_kmh: f64,
     pub trace_max_error_kmh: f64,
     pub sim_steps: u64,
@@ -57,6 +69,10 @@ pub struct Summary {
     pub realtime_factor: f64,
     pub energy_kwh: EnergyAudit,
     pub energy_residual_pct: f64,
+    /// Drive cycles and missions: whether the vehicle followed (`following.status`), why not,
+    /// and the speed error at the model step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub following: Option<drivelab_core::trace::Following>,
     /// Share of the time the engine spent in each speed × torque cell, %.
     pub operating_points: OperatingPoints,
     /// Shift quality: every shift's jerk, acceleration drop, duration and friction energy.
@@ -186,16 +202,18 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
     let dist_km = delta(trace, "Vehicle_Distance_m") / 1000.0;
     let fuel_kg = delta(trace, "Engine_FuelMass_kg");
     let fuel_l = fuel_kg / ctx.fuel_density_kg_per_l;
-    let per = |x: f64| if dist_km > 0.0 { x / dist_km } else { 0.0 };
+    let per = |x: f64| (dist_km >= MIN_DISTANCE_KM).then(|| x / dist_km);
     let shifts = trace
         .column("Gearbox_Gear_1")
         .map(count_gearshifts)
         .unwrap_or(0);
     let (rmse, max_err) = match (
+        &ctx.following,
         trace.column("Cycle_TargetSpeed_kmh"),
         trace.column("Vehicle_Speed_kmh"),
     ) {
-        (Some(t), Some(a)) => following_error(t, a),
+        (Some(f), _, _) => (f.rmse_kmh, f.max_error_kmh),
+        (None, Some(t), Some(a)) => following_error(t, a),
         _ => (0.0, 0.0),
     };
     let mut energy = energy_audit(trace, &ctx.meters);
@@ -220,10 +238,10 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
         },
         fuel_kg,
         fuel_l,
-        fuel_l_per_100km: 100.0 * per(fuel_l),
+        fuel_l_per_100km: per(fuel_l).map(|x| 100.0 * x),
         co2_g_per_km: per(fuel_kg * ctx.co2_kg_per_kg * 1000.0),
         gearshifts: shifts,
-        gearshifts_per_100km: 100.0 * per(shifts as f64),
+        gearshifts_per_100km: per(shifts as f64).map(|x| 100.0 * x),
         trace_rmse_kmh: rmse,
         trace_max_error_kmh: max_err,
         sim_steps: ctx.sim_steps,
@@ -238,6 +256,7 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
         } else {
             0.0
         },
+        following: ctx.following.clone(),
         energy_kwh: energy,
         operating_points: operating_points(trace),
         shifts: crate::shifts::ShiftSummary::of(&ctx.shifts),

@@ -14,23 +14,15 @@
 
 use crate::metrics::Summary;
 
-/// `(column, value)` pairs in VECTO's order.
-pub fn vecto_table(s: &Summary) -> Vec<(&'static str, f64)> {
+/// `(column, value)` pairs in VECTO's order; per-distance values are `None` for a run that
+/// travelled no distance (an empty cell in the CSV).
+pub fn vecto_table(s: &Summary) -> Vec<(&'static str, Option<f64>)> {
     let e = &s.energy_kwh;
-    let per_km = |x: f64| {
-        if s.distance_km > 0.0 {
-            x / s.distance_km
-        } else {
-            0.0
-        }
-    };
-    vec![
+    let per_km = |x: f64| s.fuel_l_per_100km.map(|_| x / s.distance_km);
+    let row: Vec<(&'static str, f64)> = vec![
         ("time [s]", s.duration_s),
         ("distance [km]", s.distance_km),
         ("speed [km/h]", s.average_speed_kmh),
-        ("FC-Map [g/km]", per_km(s.fuel_kg * 1000.0)),
-        ("FC-Map [l/100km]", s.fuel_l_per_100km),
-        ("CO2 [g/km]", s.co2_g_per_km),
         ("E_fcmap_pos [kWh]", e.engine_positive),
         ("E_fcmap_neg [kWh]", -e.engine_negative),
         ("E_air [kWh]", e.aero),
@@ -44,14 +36,27 @@ pub fn vecto_table(s: &Summary) -> Vec<(&'static str, f64)> {
         ("E_aux_sum [kWh]", e.auxiliaries),
         ("E_inertia [kWh]", e.kinetic_change),
         ("E_residual [kWh]", e.residual),
-    ]
+    ];
+    let mut t: Vec<(&'static str, Option<f64>)> = row.into_iter().map(|(k, v)| (k, Some(v))).collect();
+    t.splice(
+        3..3,
+        [
+            ("FC-Map [g/km]", per_km(s.fuel_kg * 1000.0)),
+            ("FC-Map [l/100km]", s.fuel_l_per_100km),
+            ("CO2 [g/km]", s.co2_g_per_km),
+        ],
+    );
+    t
 }
 
 /// The table as CSV: a header line and a value line.
 pub fn vecto_table_csv(s: &Summary) -> String {
     let t = vecto_table(s);
     let head: Vec<&str> = t.iter().map(|(k, _)| *k).collect();
-    let vals: Vec<String> = t.iter().map(|(_, v)| format!("{v:.6}")).collect();
+    let vals: Vec<String> = t
+        .iter()
+        .map(|(_, v)| v.map_or(String::new(), |v| format!("{v:.6}")))
+        .collect();
     format!("{}\n{}\n", head.join(","), vals.join(","))
 }
 
@@ -73,10 +78,10 @@ mod tests {
             average_speed_kmh: 80.0,
             fuel_kg: 24.0,
             fuel_l: 24.0 / 0.836,
-            fuel_l_per_100km: 100.0 * 24.0 / 0.836 / 80.0,
-            co2_g_per_km: 24.0 * 3.13e3 / 80.0,
+            fuel_l_per_100km: Some(100.0 * 24.0 / 0.836 / 80.0),
+            co2_g_per_km: Some(24.0 * 3.13e3 / 80.0),
             gearshifts: 0,
-            gearshifts_per_100km: 0.0,
+            gearshifts_per_100km: Some(0.0),
             trace_rmse_kmh: 0.0,
             trace_max_error_kmh: 0.0,
             sim_steps: 0,
@@ -91,6 +96,7 @@ mod tests {
                 ..Default::default()
             },
             energy_residual_pct: 0.0,
+            following: None,
             operating_points: OperatingPoints::default(),
             shifts: Default::default(),
             hybrid: None,
@@ -102,9 +108,9 @@ mod tests {
         let s = summary();
         let t = vecto_table(&s);
         let get = |k: &str| t.iter().find(|(n, _)| *n == k).unwrap().1;
-        assert_eq!(get("FC-Map [g/km]"), 300.0);
-        assert_eq!(get("E_fcmap_neg [kWh]"), -3.0);
-        assert_eq!(get("E_ret_loss [kWh]"), 1.5);
+        assert_eq!(get("FC-Map [g/km]"), Some(300.0));
+        assert_eq!(get("E_fcmap_neg [kWh]"), Some(-3.0));
+        assert_eq!(get("E_ret_loss [kWh]"), Some(1.5));
         let csv = vecto_table_csv(&s);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 2);
@@ -113,5 +119,15 @@ mod tests {
             lines[1].split(',').count(),
             "one value per column"
         );
+        // No distance: per-distance cells empty, the rest kept.
+        let mut z = summary();
+        (z.distance_km, z.fuel_l_per_100km, z.co2_g_per_km) = (0.0, None, None);
+        let t = vecto_table(&z);
+        let get = |k: &str| t.iter().find(|(n, _)| *n == k).unwrap().1;
+        assert_eq!(get("FC-Map [g/km]"), None);
+        assert_eq!(get("FC-Map [l/100km]"), None);
+        assert_eq!(get("E_ret_loss [kWh]"), Some(1.5));
+        let csv = vecto_table_csv(&z);
+        assert!(csv.lines().nth(1).unwrap().starts_with("3600.000000,0.000000,"));
     }
 }

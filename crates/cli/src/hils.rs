@@ -410,7 +410,7 @@ pub fn hils(a: &HilsArgs) -> Res {
         "  saving vs the same vehicle without its hybrid system: {:.1} % ({:.2} vs {:.2} l/100 km)",
         saving,
         l100(fuel_certified_kg),
-        conv_sum.fuel_l_per_100km
+        conv_sum.fuel_l_per_100km.unwrap_or(f64::NAN)
     );
 
     let passed = sil_ok && band_ok && balance_ok;

@@ -701,6 +701,12 @@ pub(crate) fn headline(json: &serde_json::Value) -> serde_json::Value {
             m.insert(k.into(), v.clone());
         }
     }
+    if let Some(f) = json.get("following") {
+        m.insert("following".into(), f["status"].clone());
+        if f["status"] != "followed" {
+            m.insert("following_reason".into(), f["reason"].clone());
+        }
+    }
     serde_json::Value::Object(m)
 }
 
@@ -830,7 +836,12 @@ fn finish_run(
         )
         .into());
     }
-    let ctx = run_context(params, &cycle, &result, wall);
+    let mut ctx = run_context(params, &cycle, &result, wall);
+    if a.scenario != "drive-cycle" {
+        // Following a target is what a drive cycle or mission asks; a scenario has its own
+        // figures.
+        ctx.following = None;
+    }
     let summary = summarize(&result.trace, &ctx);
     if let Some(key) = non_finite_metric(&summary) {
         return Err(format!(
@@ -890,12 +901,20 @@ fn non_finite_metric(summary: &Summary) -> Option<String> {
 
 fn run(a: &RunArgs) -> Res {
     let e = execute(a, Source::Cli, None, None)?;
+    if let Some(f) = &e.summary.following {
+        if f.status != "followed" {
+            eprintln!("warning: {} ({})", f.reason, f.status);
+        }
+    }
     if !a.quiet {
         print_summary(&e.summary);
         if e.mission {
             println!("VECTO-style result (vecto_summary.csv):");
             for (k, v) in drivelab_analysis::vecto_table::vecto_table(&e.summary) {
-                println!("  {k:<22} {v:>12.3}");
+                match v {
+                    Some(v) => println!("  {k:<22} {v:>12.3}"),
+                    None => println!("  {k:<22} {:>12}", "—"),
+                }
             }
         }
         if let Some(o) = &e.outcome {
@@ -937,6 +956,7 @@ fn run_context(
         lower_heating_value_mj_per_kg: p.fuel.lower_heating_value_mj_per_kg,
         meters: r.meters.clone(),
         shifts: r.shifts.clone(),
+        following: r.following.clone(),
     }
 }
 
@@ -1071,21 +1091,36 @@ fn print_summary(s: &Summary) {
         (
             "trace following",
             format!(
-                "RMSE {:.2} km/h, max {:.2} km/h",
-                s.trace_rmse_kmh, s.trace_max_error_kmh
+                "RMSE {:.2} km/h, max {:.2} km/h{}",
+                s.trace_rmse_kmh,
+                s.trace_max_error_kmh,
+                match &s.following {
+                    Some(f) if f.status != "followed" => format!(" — {}", f.status.replace('_', " ")),
+                    _ => String::new(),
+                }
             ),
         ),
         (
             "fuel",
-            format!("{:.3} kg, {:.2} l/100 km", s.fuel_kg, s.fuel_l_per_100km),
+            match s.fuel_l_per_100km {
+                Some(l) => format!("{:.3} kg, {l:.2} l/100 km", s.fuel_kg),
+                None => format!(
+                    "{:.3} kg, {:.3} l (no distance travelled forwards: no l/100 km)",
+                    s.fuel_kg, s.fuel_l
+                ),
+            },
         ),
-        ("CO2", format!("{:.0} g/km", s.co2_g_per_km)),
+        (
+            "CO2",
+            s.co2_g_per_km
+                .map_or("—".to_string(), |c| format!("{c:.0} g/km")),
+        ),
         (
             "gearshifts",
-            format!(
-                "{} ({:.0} per 100 km)",
-                s.gearshifts, s.gearshifts_per_100km
-            ),
+            match s.gearshifts_per_100km {
+                Some(n) => format!("{} ({n:.0} per 100 km)", s.gearshifts),
+                None => s.gearshifts.to_string(),
+            },
         ),
         (
             "fuel energy",

@@ -338,7 +338,14 @@ fn a_run_that_leaves_the_physical_range_is_refused_not_done() {
             .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        assert!(err.contains("no results written"), "{extra:?}: {err}");
+        // A vehicle file's value no vehicle has is refused before the run (plausibility); an
+        // override or fault of a measured signal when the run leaves the physical range.
+        let want = match k {
+            0 => "chassis.cda_m2 = 1e300",
+            1 => "auxiliaries.power_w = 1e300",
+            _ => "no results written",
+        };
+        assert!(err.contains(want), "{extra:?}: {err}");
         assert!(!out.join("summary.json").exists(), "{extra:?}");
     }
     let runs = drivelab_io::catalog::Catalog::open(&common::workspace())
@@ -392,4 +399,115 @@ fn inputs_are_read_to_a_size_limit() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("larger than 1 MiB"));
+}
+
+/// `check` (and so `run`) refuses what no vehicle can have, naming file, line, field and value:
+/// the probe's non-physical vehicles each passed `check` once.
+#[test]
+fn check_refuses_non_physical_vehicles() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = include_str!("../../../data/presets/city-bus.toml");
+    assert!(base.contains("cda_m2 = 5.6 ") && base.contains("idle_speed_rpm = 600.0 "));
+    let zero_fl = {
+        let l = base
+            .lines()
+            .skip_while(|l| !l.starts_with("[engine.full_load]"))
+            .find(|l| l.starts_with("torque_nm"))
+            .unwrap();
+        let n = l.matches(',').count() + 1;
+        (l.to_string(), format!("torque_nm = [{}]", vec!["0"; n].join(", ")))
+    };
+    let cases: Vec<(String, String, &str)> = vec![
+        ("cda_m2 = 5.6 ".into(), "cda_m2 = 1e300 ".into(), "chassis.cda_m2 = 1e300"),
+        ("cda_m2 = 5.6 ".into(), "cda_m2 = 1e-300 ".into(), "chassis.cda_m2 = 1e-300"),
+        (zero_fl.0, zero_fl.1, "engine.full_load.torque_nm"),
+        (
+            "idle_speed_rpm = 600.0            # [C.1] ECU.IdleSpeed\nstall".into(),
+            "idle_speed_rpm = 9000.0\nstall".into(),
+            "engine.idle_speed_rpm = 9000",
+        ),
+        ("pedal_pct = [0.0, 100.0]".into(), "pedal_pct = [0.0, 200.0]".into(), "pedal_pct[1] = 200"),
+        (
+            "ratios = [3.4, 2.6, 2.1, 1.5, 1.2, 1.0]".into(),
+            "ratios = [1.0, 1.2, 1.5, 2.1, 2.6, 3.4]".into(),
+            "gearbox.ratios[1] = 1.2",
+        ),
+    ];
+    for (from, to, want) in cases {
+        assert!(base.contains(&from), "{from}");
+        let f = write(dir.path(), "v.toml", &base.replacen(&from, &to, 1));
+        for args in [vec!["check", &f], vec!["run", "--quiet", "--vehicle", &f]] {
+            let o = drivelab().args(&args).current_dir(dir.path()).output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{to}: {err}");
+            assert!(err.contains("v.toml:") && err.contains(want), "{to}: {err}");
+        }
+    }
+}
+
+fn summary_of(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// A bus that cannot hold a 30 % grade rolls away backwards: the run says so (status, reason,
+/// a warning), and reports no fuel per distance instead of 0 l/100 km. A run that travels no
+/// distance keeps its fuel in kg and l.
+#[test]
+fn a_run_that_cannot_follow_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let cycle = write(dir.path(), "short.csv", SHORT);
+    let out = dir.path().join("steep");
+    let o = drivelab()
+        .args(["run", "--quiet", "--vehicle", "city-bus", "--cycle", &cycle])
+        .args(["--override", "Road_Grade_pct=30", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("warning: the vehicle rolled backwards"), "{err}");
+    let s = summary_of(&out);
+    assert_eq!(s["following"]["status"], "rolled_back", "{}", s["following"]);
+    assert!(s["distance_km"].as_f64().unwrap() < 0.0);
+    assert!(s["fuel_l_per_100km"].is_null() && s["co2_g_per_km"].is_null());
+    assert!(s["fuel_kg"].as_f64().unwrap() > 0.0);
+    // Standing at idle: fuel burnt, no distance, no l/100 km.
+    let idle = write(dir.path(), "idle.csv", "time_s,speed_kmh\n0,0\n60,0\n");
+    let out = dir.path().join("idle");
+    let o = drivelab()
+        .args(["run", "--quiet", "--vehicle", "city-bus", "--cycle", &idle, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let s = summary_of(&out);
+    assert!(s["fuel_l_per_100km"].is_null(), "{}", s["fuel_l_per_100km"]);
+    assert!(s["fuel_l"].as_f64().unwrap() > 0.01, "an idling engine burns fuel");
+    assert_eq!(s["following"]["status"], "followed");
+    let vsum = std::fs::read_to_string(out.join("vecto_summary.csv")).unwrap();
+    let cells: Vec<&str> = vsum.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(&cells[3..6], ["", "", ""], "per-distance cells empty: {vsum}");
+}
+
+/// Trace following is watched at every model step: the same figures whatever the recording
+/// rate (once 0 at 0.0001 Hz and 0.79 km/h at 10 Hz).
+#[test]
+fn following_figures_do_not_depend_on_the_recording_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let cycle = write(dir.path(), "short.csv", SHORT);
+    let mut seen = Vec::new();
+    for hz in ["0.0001", "1", "100"] {
+        let out = dir.path().join(hz);
+        let o = drivelab()
+            .args(["run", "--quiet", "--vehicle", "city-bus", "--cycle", &cycle])
+            .args(["--record-hz", hz, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = summary_of(&out);
+        seen.push((s["trace_rmse_kmh"].as_f64().unwrap(), s["trace_max_error_kmh"].as_f64().unwrap()));
+    }
+    assert!(seen[0].0 > 0.1, "{seen:?}");
+    assert!(seen.windows(2).all(|w| w[0] == w[1]), "{seen:?}");
 }

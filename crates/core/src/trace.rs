@@ -60,3 +60,21 @@ pub struct ShiftEvent {
     pub accel_drop_mps2: f64,
     pub friction_energy_j: f64,
 }
+
+/// How closely a run followed its cycle, watched at every model step (see
+/// `drivelab_sim::following` for the rules).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Following {
+    /// `followed`, `fell_behind` or `rolled_back`.
+    pub status: &'static str,
+    /// Why, in words (empty when followed).
+    pub reason: String,
+    /// RMSE of vehicle speed against the target, km/h (every model step).
+    pub rmse_kmh: f64,
+    /// Largest absolute speed error, km/h.
+    pub max_error_kmh: f64,
+    /// Lowest vehicle speed, km/h (< 0: rolled backwards).
+    pub min_speed_kmh: f64,
+    /// Longest stretch with the speed more than the tolerance below the target, s.
+    pub longest_behind_s: f64,
+}

@@ -117,19 +117,30 @@ fn retry<T>(mut f: impl FnMut() -> rusqlite::Result<T>) -> rusqlite::Result<T> {
     }
 }
 
-/// Whether process `pid` is alive on this machine.
-fn alive(pid: i64) -> bool {
+/// When process `pid` started (clock ticks since boot, `/proc/<pid>/stat` field 22): with the
+/// PID it names one process, where a PID alone may have been reused since.
+pub fn process_start(pid: i64) -> Option<i64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name (which may hold spaces) start at field 3 (the state).
+    let (_, rest) = s.rsplit_once(')')?;
+    rest.split_whitespace().nth(22 - 3)?.parse().ok()
+}
+
+/// Whether process `pid` (started at `start`, where known) is alive on this machine.
+fn alive(pid: i64, start: Option<i64>) -> bool {
     if pid <= 0 {
         return false;
     }
     if cfg!(target_os = "linux") {
         // A zombie (exited, not yet reaped) is not running.
-        match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        let running = match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
             Ok(s) => !s
                 .rsplit_once(')')
                 .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')),
             Err(_) => false,
-        }
+        };
+        // A PID reused by another process is not the run's.
+        running && start.is_none_or(|t| process_start(pid) == Some(t))
     } else {
         true // elsewhere: never mark a run interrupted by guesswork
     }
@@ -148,6 +159,7 @@ CREATE TABLE IF NOT EXISTS runs (
     message     TEXT NOT NULL DEFAULT '',
     dir         TEXT NOT NULL,
     pid         INTEGER NOT NULL,
+    pid_start   INTEGER,
     started_at  TEXT NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now')),
     finished_at TEXT
 );
@@ -171,6 +183,15 @@ impl Catalog {
             }
             let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
             tx.execute_batch(SCHEMA)?;
+            // Catalogs from before the process start time was kept.
+            let has_start: bool = tx.query_row(
+                "SELECT COUNT(*) FROM pragma_table_info('runs') WHERE name = 'pid_start'",
+                [],
+                |r| r.get::<_, i64>(0).map(|n| n > 0),
+            )?;
+            if !has_start {
+                tx.execute_batch("ALTER TABLE runs ADD COLUMN pid_start INTEGER")?;
+            }
             tx.commit()
         })
         .map_err(|e| err(&c.path, e))?;
@@ -220,8 +241,8 @@ impl Catalog {
                 )?;
             }
             tx.execute(
-                "INSERT INTO runs (source, vehicle, scenario, cycle, settings, status, dir, pid)
-                 VALUES (?1, ?2, ?3, ?4, ?5, 'running', ?6, ?7)",
+                "INSERT INTO runs (source, vehicle, scenario, cycle, settings, status, dir, pid, pid_start)
+                 VALUES (?1, ?2, ?3, ?4, ?5, 'running', ?6, ?7, ?8)",
                 params![
                     r.source,
                     r.vehicle,
@@ -229,7 +250,8 @@ impl Catalog {
                     r.cycle,
                     settings,
                     dir,
-                    std::process::id() as i64
+                    std::process::id() as i64,
+                    process_start(std::process::id() as i64)
                 ],
             )?;
             Ok(tx.last_insert_rowid())
@@ -263,9 +285,14 @@ impl Catalog {
         })
     }
 
-    /// The run finished and its files are written.
+    /// The run finished and its files are written; `metrics.following_reason`, where a run did
+    /// not follow its cycle, becomes the row's message.
     pub fn done(&self, id: i64, metrics: &serde_json::Value) -> Result<(), String> {
-        self.finish(id, "done", metrics, "")
+        let note = metrics
+            .get("following_reason")
+            .and_then(|v| v.as_str())
+            .unwrap_or("");
+        self.finish(id, "done", metrics, note)
     }
 
     pub fn failed(&self, id: i64, why: &str) -> Result<(), String> {
@@ -283,16 +310,21 @@ impl Catalog {
 
     /// Marks `running` rows whose process is gone as `interrupted`; returns how many.
     pub fn sweep(&self) -> Result<usize, String> {
-        let rows: Vec<(i64, i64)> = retry(|| {
+        let rows: Vec<(i64, i64, Option<i64>)> = retry(|| {
             let conn = self.raw_connect()?;
-            let mut stmt = conn.prepare("SELECT id, pid FROM runs WHERE status = 'running'")?;
+            let mut stmt =
+                conn.prepare("SELECT id, pid, pid_start FROM runs WHERE status = 'running'")?;
             let rows = stmt
-                .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+                .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))?
                 .collect::<Result<_, _>>();
             rows
         })
         .map_err(|e| err(&self.path, e))?;
-        let dead: Vec<(i64, i64)> = rows.into_iter().filter(|(_, pid)| !alive(*pid)).collect();
+        let dead: Vec<(i64, i64)> = rows
+            .into_iter()
+            .filter(|(_, pid, start)| !alive(*pid, *start))
+            .map(|(id, pid, _)| (id, pid))
+            .collect();
         if dead.is_empty() {
             return Ok(0);
         }
@@ -467,4 +499,52 @@ mod tests {
         assert!(c.get(a).unwrap().is_none() && c.get(a2).unwrap().is_some());
         assert!(c.delete(a2).unwrap() && !c.delete(a2).unwrap());
     }
+
+    /// A `running` row whose PID now belongs to another process (the PID was reused) is
+    /// interrupted too: the process start time stored with the PID tells them apart.
+    #[test]
+    fn a_reused_pid_does_not_keep_a_run_running() {
+        let ws = tempfile::tempdir().unwrap();
+        let c = Catalog::open(ws.path()).unwrap();
+        let me = std::process::id() as i64;
+        let mine = process_start(me).expect("the test's own start time");
+        let conn = c.connect().unwrap();
+        for start in [mine, mine + 1] {
+            conn.execute(
+                "INSERT INTO runs (source, vehicle, scenario, status, dir, pid, pid_start) VALUES ('ui', 'x', 'wot', 'running', 'd', ?1, ?2)",
+                params![me, start],
+            )
+            .unwrap();
+        }
+        assert_eq!(c.sweep().unwrap(), 1);
+        let status: Vec<String> = c.list().unwrap().into_iter().map(|r| r.status).collect();
+        assert_eq!(status, ["interrupted", "running"]);
+    }
+
+    /// A catalog from before `pid_start` is upgraded in place; its rows keep working.
+    #[test]
+    fn an_old_catalog_gains_the_start_time_column() {
+        let ws = tempfile::tempdir().unwrap();
+        let path = ws.path().join("catalog.sqlite");
+        let conn = Connection::open(&path).unwrap();
+        conn.execute_batch(&SCHEMA.replace("    pid_start   INTEGER,\n", "")).unwrap();
+        conn.execute(
+            "INSERT INTO runs (source, vehicle, scenario, status, dir, pid) VALUES ('cli', 'x', 'wot', 'running', 'd', 2147483000)",
+            [],
+        )
+        .unwrap();
+        drop(conn);
+        let c = Catalog::open(ws.path()).unwrap();
+        assert_eq!(c.sweep().unwrap(), 1);
+        let s = NewRun {
+            source: "cli",
+            vehicle: "v",
+            scenario: "drive-cycle",
+            cycle: "c",
+            settings: &serde_json::json!({}),
+            dir: &ws.path().join("r"),
+        };
+        assert!(c.start(&s).is_ok());
+    }
+
 }

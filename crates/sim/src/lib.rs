@@ -11,7 +11,9 @@
 
 pub mod cycle;
 pub mod faults;
+pub mod following;
 pub mod mission;
+pub mod plausibility;
 pub mod recorder;
 pub mod shift_monitor;
 pub mod signals;

@@ -68,6 +68,8 @@ pub struct RunResult {
     pub meters: Vec<drivelab_core::component::MeterSpec>,
     /// Every shift, watched at the model step.
     pub shifts: Vec<ShiftEvent>,
+    /// How closely the vehicle followed its target speed, watched at the model step.
+    pub following: Option<drivelab_core::trace::Following>,
 }
 
 /// What the vehicle is asked to follow (one per simulation: variant sizes do not matter).
@@ -92,6 +94,7 @@ pub struct Snapshot {
     step: u64,
     held: (u64, f64, f64),
     shifts: Option<ShiftMonitor>,
+    follow: Option<crate::following::FollowMonitor>,
 }
 
 /// Period of a mission's reference update (the driver's view of the road), s.
@@ -117,6 +120,7 @@ pub struct Simulation {
     recorder: Recorder,
     /// Shift quality, watched at every model step.
     shifts: Option<ShiftMonitor>,
+    follow: Option<crate::following::FollowMonitor>,
 }
 
 /// Shortest model step, s (1 µs: below it a run takes hours and rounding eats the physics).
@@ -288,6 +292,10 @@ impl Simulation {
         }
         let recorder = Recorder::new(reg, ids, every, expected as usize);
         let shifts = ShiftMonitor::connect(&vehicle.registry);
+        let follow = crate::following::FollowMonitor::connect(
+            &vehicle.registry,
+            matches!(targets, Targets::Distance(_)),
+        );
         let mut sim = Self {
             vehicle,
             targets,
@@ -301,6 +309,7 @@ impl Simulation {
             held: (0, 0.0, 0.0),
             recorder,
             shifts,
+            follow,
         };
         sim.write_targets(sim.time());
         sim.recorder.sample(&sim.vehicle.bus, 0, sim.time(), true);
@@ -430,6 +439,9 @@ impl Simulation {
         if let Some(m) = &mut self.shifts {
             m.sample(&self.vehicle.bus, t1, self.h);
         }
+        if let Some(m) = &mut self.follow {
+            m.sample(&self.vehicle.bus, t1);
+        }
         end
     }
 
@@ -469,6 +481,7 @@ impl Simulation {
     pub fn into_result(self) -> RunResult {
         RunResult {
             shifts: self.shifts.map(ShiftMonitor::finish).unwrap_or_default(),
+            following: self.follow.as_ref().map(|m| m.finish()),
             meters: self.vehicle.registry.meters().to_vec(),
             steps: self.step,
             step_s: self.h,
@@ -485,6 +498,7 @@ impl Simulation {
             step: self.step,
             held: self.held,
             shifts: self.shifts.clone(),
+            follow: self.follow.clone(),
         }
     }
 
@@ -495,6 +509,7 @@ impl Simulation {
         self.step = s.step;
         self.held = s.held;
         self.shifts = s.shifts.clone();
+        self.follow = s.follow.clone();
         let t = self.time();
         self.recorder.truncate_after(t, s.step);
     }

@@ -165,8 +165,11 @@ pub fn check_vehicle_name(name: &str) -> Result<(), CoreError> {
 
 impl VehicleParams {
     /// Validates every component (the same checks `drivelab check` reports).
+    /// Each component's own checks first (the more specific message), then what no vehicle
+    /// can have ([`crate::plausibility`]).
     pub fn validate(&self) -> Result<(), CoreError> {
-        Vehicle::build(self).map(|_| ())
+        Vehicle::build(self)?;
+        crate::plausibility::check(self)
     }
 
     /// Which transmission the file describes; refuses a mix or a missing section.

@@ -51,6 +51,7 @@ fn run(p: &VehicleParams, c: DriveCycle, cfg: &RunConfig) -> (RunResult, Summary
         lower_heating_value_mj_per_kg: p.fuel.lower_heating_value_mj_per_kg,
         meters: r.meters.clone(),
         shifts: r.shifts.clone(),
+        following: r.following.clone(),
     };
     let s = summarize(&r.trace, &ctx);
     (r, s)
@@ -134,9 +135,9 @@ fn the_hybrid_saves_fuel_against_the_same_truck_without_its_machine() {
         let saving = 100.0 * (1.0 - corrected_fuel(&hy, &p) / cv.fuel_kg);
         println!(
             "{cycle}: hybrid {:.2} l/100 km (ΔSOC {:+.2} %), conventional {:.2} l/100 km, saving {saving:.1} % (ΔE-corrected)",
-            hy.fuel_l_per_100km,
+            hy.fuel_l_per_100km.unwrap(),
             hy.hybrid.unwrap().soc_delta_pct,
-            cv.fuel_l_per_100km
+            cv.fuel_l_per_100km.unwrap()
         );
         assert!(saving > 3.0, "{cycle}: saving {saving:.2} %");
     }

@@ -34,6 +34,7 @@ async function api(path, opts = {}) {
   return body;
 }
 function fmt(v, digits = 4) {
+  if (v === null || v === undefined) return "—";
   if (typeof v !== "number") return esc(v);
   if (v === 0) return "0";
   const a = Math.abs(v);
@@ -337,7 +338,7 @@ async function pageResults() {
     $("#runs").innerHTML = `<tr><th></th>${cols.map(([k, l]) => `<th class="sort" data-k="${k}">${esc(l)}${k === sortKey ? (desc ? " ▾" : " ▴") : ""}</th>`).join("")}<th></th></tr>` +
       rows.map((r) => `<tr data-id="${r.id}"><td><input type="checkbox" class="pick" value="${r.id}" ${selected.has(r.id) ? "checked" : ""} ${r.status === "done" ? "" : "disabled"}></td>
         <td><a href="#/results/${r.id}">${r.id}</a></td><td>${esc(r.vehicle)}</td><td>${esc(r.scenario)}</td><td>${esc(r.cycle)}</td>
-        <td class="status-${esc(r.status)}" title="${esc(r.message)}">${esc(r.status)}</td><td class="num">${fmt(val(r, "fuel"))}</td><td class="num">${fmt(val(r, "rmse"))}</td>
+        <td class="status-${esc(r.status)}" title="${esc(r.message)}">${esc(r.status)}${r.metrics?.following && r.metrics.following !== "followed" ? ` (${esc(r.metrics.following.replace("_", " "))})` : ""}</td><td class="num">${fmt(val(r, "fuel"))}</td><td class="num">${fmt(val(r, "rmse"))}</td>
         <td>${esc(r.started_at.replace("T", " ").slice(0, 19))}</td><td>${esc(r.source)}</td>
         <td><button class="secondary del" data-id="${r.id}" ${r.status === "running" ? "disabled" : ""}>Delete</button></td></tr>`).join("");
     $("#cmp").disabled = selected.size < 2;
