@@ -998,6 +998,7 @@ fn flatten(v: &serde_json::Value, prefix: &str) -> Vec<(String, String)> {
 }
 
 fn report(runs: &[PathBuf], out: Option<PathBuf>) -> Res {
+    run_row::sweep_catalogs(runs);
     let mut data = Vec::new();
     for r in runs {
         let summary = results::read_summary(r)?;
@@ -1028,6 +1029,7 @@ fn report(runs: &[PathBuf], out: Option<PathBuf>) -> Res {
 }
 
 fn compare(runs: &[PathBuf]) -> Res {
+    run_row::sweep_catalogs(runs);
     let mut sums = Vec::new();
     for r in runs {
         sums.push(flatten(&results::read_summary(r)?, ""));

@@ -24,6 +24,29 @@ fn warn(what: &str, e: &str) {
     );
 }
 
+/// Marks the interrupted runs of the catalogs that hold `runs` (a run folder's workspace is its
+/// parent, or the parent's parent for a UI run under `runs/`) and of the default workspace —
+/// where a catalog exists: `report` and `compare` create none.
+pub(crate) fn sweep_catalogs(runs: &[std::path::PathBuf]) {
+    let default = std::env::var_os("DRIVELAB_WORKSPACE")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| "drivelab-out".into());
+    let mut seen: Vec<std::path::PathBuf> = Vec::new();
+    let candidates = runs
+        .iter()
+        .flat_map(|r| r.ancestors().skip(1).take(2).map(Path::to_path_buf))
+        .chain(std::iter::once(default));
+    for ws in candidates {
+        if seen.contains(&ws) || !ws.join("catalog.sqlite").is_file() {
+            continue;
+        }
+        seen.push(ws.clone());
+        if let Err(e) = Catalog::open(&ws).and_then(|c| c.sweep()) {
+            warn("cannot mark interrupted runs", &e);
+        }
+    }
+}
+
 impl RunRow {
     /// Opens the catalog of `workspace` and registers `run` as running.
     pub fn start(workspace: &Path, run: &NewRun) -> Self {
@@ -38,6 +61,11 @@ impl RunRow {
                 };
             }
         };
+        // Rows of runs whose process is gone are marked interrupted by every run, not only by
+        // `serve`.
+        if let Err(e) = catalog.sweep() {
+            warn("cannot mark interrupted runs", &e);
+        }
         let id = catalog
             .start(run)
             .map_err(|e| warn("cannot register the run", &e))

@@ -511,3 +511,48 @@ fn following_figures_do_not_depend_on_the_recording_rate() {
     assert!(seen[0].0 > 0.1, "{seen:?}");
     assert!(seen.windows(2).all(|w| w[0] == w[1]), "{seen:?}");
 }
+
+/// A run whose process died (kill -9) stays `running` until someone looks: `run`, `report` and
+/// `compare` mark it interrupted, as `serve` does.
+#[test]
+fn run_report_and_compare_mark_dead_runs_interrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    let cycle = write(dir.path(), "short.csv", SHORT);
+    let ws = common::workspace();
+    let (a, b) = (ws.join("a"), ws.join("b"));
+    for out in [&a, &b] {
+        let o = drivelab()
+            .args(["run", "--quiet", "--cycle", &cycle, "--out"])
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+    }
+    let mut child = std::process::Command::new("true").spawn().unwrap();
+    let dead = child.id();
+    child.wait().unwrap();
+    let insert = |c: &rusqlite::Connection| {
+        c.execute(
+            "INSERT INTO runs (source, vehicle, scenario, status, dir, pid) VALUES ('cli', 'x', 'wot', 'running', 'gone', ?1)",
+            [dead],
+        )
+        .unwrap();
+    };
+    let conn = rusqlite::Connection::open(ws.join("catalog.sqlite")).unwrap();
+    // Counted with SQL: the catalog's own listing would sweep.
+    let running = || -> i64 {
+        conn.query_row("SELECT COUNT(*) FROM runs WHERE status = 'running'", [], |r| r.get(0))
+            .unwrap()
+    };
+    for cmd in [
+        vec!["compare".to_string(), a.display().to_string(), b.display().to_string()],
+        vec!["report".into(), a.display().to_string(), "-o".into(), dir.path().join("r.html").display().to_string()],
+        vec!["run".into(), "--quiet".into(), "--cycle".into(), cycle.clone(), "--out".into(), a.display().to_string()],
+    ] {
+        insert(&conn);
+        assert_eq!(running(), 1);
+        let o = drivelab().args(&cmd).current_dir(dir.path()).output().unwrap();
+        assert!(o.status.success(), "{cmd:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(running(), 0, "{cmd:?} left the dead run running");
+    }
+}

@@ -127,7 +127,7 @@ pub fn process_start(pid: i64) -> Option<i64> {
 }
 
 /// Whether process `pid` (started at `start`, where known) is alive on this machine.
-fn alive(pid: i64, start: Option<i64>) -> bool {
+pub(crate) fn alive(pid: i64, start: Option<i64>) -> bool {
     if pid <= 0 {
         return false;
     }

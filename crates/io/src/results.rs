@@ -18,7 +18,43 @@ fn fs_err(path: &Path) -> impl Fn(std::io::Error) -> IoError + '_ {
     }
 }
 
-/// Writes `contents` to `path` via a temporary file and a rename.
+/// A result being written is a hidden `.drivelab-<pid>-<start>-<random>.part` file beside its
+/// final name (renamed into place when complete). A process killed while writing (kill -9, a
+/// power cut) leaves its part file behind; the next write into the folder removes the part
+/// files of processes that are gone.
+const PART_PREFIX: &str = ".drivelab-";
+const PART_SUFFIX: &str = ".part";
+
+/// Removes the part files in `dir` whose writing process is gone (best effort).
+fn remove_stale_parts(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(rest) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix(PART_PREFIX))
+            .filter(|n| n.ends_with(PART_SUFFIX))
+        else {
+            continue;
+        };
+        let mut f = rest.split('-');
+        let (Some(Ok(pid)), Some(Ok(start))) = (
+            f.next().map(str::parse::<i64>),
+            f.next().map(str::parse::<i64>),
+        ) else {
+            continue;
+        };
+        let start = (start != 0).then_some(start);
+        if !crate::catalog::alive(pid, start) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// Writes `contents` to `path` atomically: to a part file in the same folder (see
+/// [`PART_PREFIX`]), synced, then renamed over `path`.
 pub fn write_atomic(
     path: &Path,
     contents: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
@@ -28,7 +64,14 @@ pub fn write_atomic(
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(fs_err(dir))?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(fs_err(dir))?;
+    remove_stale_parts(dir);
+    let pid = std::process::id() as i64;
+    let start = crate::catalog::process_start(pid).unwrap_or(0);
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&format!("{PART_PREFIX}{pid}-{start}-"))
+        .suffix(PART_SUFFIX)
+        .tempfile_in(dir)
+        .map_err(fs_err(dir))?;
     {
         let mut w = std::io::BufWriter::new(tmp.as_file_mut());
         contents(&mut w).map_err(fs_err(path))?;
@@ -267,6 +310,32 @@ mod tests {
         assert_eq!(back.time, tr.time);
         assert_eq!(back.columns[0], vec![1.0, -2.5, 1.234_567_89]);
         assert_eq!(back.columns[1], tr.columns[1]);
+    }
+
+    /// A part file of a process that is gone (killed while writing) is removed by the next
+    /// write into its folder; one of a live process is left alone; finished writes leave none.
+    #[test]
+    fn stale_part_files_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let me = std::process::id() as i64;
+        let mine = crate::catalog::process_start(me).unwrap();
+        let stale = dir.path().join(format!(".drivelab-{dead}-0-x1.part"));
+        let live = dir.path().join(format!(".drivelab-{me}-{mine}-x2.part"));
+        let other = dir.path().join("notes.part");
+        for f in [&stale, &live, &other] {
+            std::fs::write(f, "half").unwrap();
+        }
+        write_atomic(&dir.path().join("summary.json"), |w| w.write_all(b"{}")).unwrap();
+        assert!(!stale.exists() && live.exists() && other.exists());
+        let left: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".part"))
+            .collect();
+        assert_eq!(left.len(), 2, "{left:?}");
     }
 
     /// A run's files go, other files stay, and the folder only goes when it is empty.
