@@ -15,7 +15,7 @@ import csv, json, math, os, subprocess, sys, tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
-SKIP = {"wall_time_s", "realtime_factor"}
+SKIP = {"wall_time_s", "realtime_factor", "run_id", "files"}
 REL = 1e-9
 KEY = {"Vehicle_Speed_kmh", "Vehicle_Distance_m", "Engine_Speed_rpm", "Engine_Torque_Nm",
        "Gearbox_Gear_1", "Clutch_State_1", "Engine_FuelMass_kg", "Battery_Soc_pct"}

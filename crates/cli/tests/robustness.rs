@@ -556,3 +556,50 @@ fn run_report_and_compare_mark_dead_runs_interrupted() {
         assert_eq!(running(), 0, "{cmd:?} left the dead run running");
     }
 }
+
+/// A run's files are one set: each carries the run's id, `summary.json` (written last) lists
+/// their sizes, and a folder that mixes two runs' files (a run killed after renaming its trace
+/// into place beside the previous summary) is refused by `report` and `compare`, naming the
+/// file.
+#[test]
+fn a_runs_files_are_one_recognisable_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let cycle = write(dir.path(), "short.csv", SHORT);
+    let long = write(dir.path(), "long.csv", "time_s,speed_kmh\n0,0\n2,0\n30,50\n60,50\n80,0\n85,0\n");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    for (out, c) in [(&a, &cycle), (&b, &long)] {
+        let o = drivelab()
+            .args(["run", "--quiet", "--cycle", c, "--out"])
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+    }
+    let s = summary_of(&a);
+    let id = s["run_id"].as_str().unwrap().to_string();
+    assert_ne!(id, summary_of(&b)["run_id"].as_str().unwrap());
+    let toml = std::fs::read_to_string(a.join("vehicle.toml")).unwrap();
+    assert_eq!(toml.lines().next().unwrap(), format!("# drivelab run {id}"));
+    let parquet = std::fs::read(a.join("timeseries.parquet")).unwrap();
+    assert!(parquet.windows(id.len()).any(|w| w == id.as_bytes()), "run id in the Parquet metadata");
+    for f in ["timeseries.csv", "timeseries.parquet", "vecto_summary.csv", "vehicle.toml"] {
+        assert_eq!(
+            s["files"][f]["bytes"].as_u64(),
+            Some(std::fs::metadata(a.join(f)).unwrap().len()),
+            "{f}"
+        );
+    }
+    let ok = drivelab().arg("compare").arg(&a).arg(&b).output().unwrap();
+    assert!(ok.status.success());
+    // b's trace beside a's summary: refused.
+    std::fs::copy(b.join("timeseries.csv"), a.join("timeseries.csv")).unwrap();
+    for cmd in ["compare", "report"] {
+        let o = drivelab().arg(cmd).arg(&a).arg(&b).current_dir(dir.path()).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
+        assert!(
+            err.contains("timeseries.csv") && err.contains(&id) && err.contains("mixes the files of two runs"),
+            "{cmd}: {err}"
+        );
+    }
+}

@@ -162,6 +162,53 @@ pub fn read_trace_csv(path: &Path) -> Result<Trace, IoError> {
     Ok(tr)
 }
 
+/// A new run's id: its start (ms since the epoch) and the process, in hex — unique on a
+/// machine, and sortable by time. Every file of the run carries it (`summary.json`'s
+/// `run_id`, the Parquet trace's metadata, a comment line of `vehicle.toml`), and
+/// `summary.json`, written last, lists each file's size ([`file_set`]).
+pub fn new_run_id() -> String {
+    let ms = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis());
+    format!("{ms:x}-{:x}", std::process::id())
+}
+
+/// The `files` entry of a summary: each of the run's files in `dir` with its size in bytes.
+pub fn file_set(dir: &Path, names: &[&str]) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    for n in names {
+        if let Ok(md) = std::fs::metadata(dir.join(n)) {
+            m.insert((*n).into(), serde_json::json!({ "bytes": md.len() }));
+        }
+    }
+    serde_json::Value::Object(m)
+}
+
+/// Refuses a run folder whose files are not the set its `summary.json` lists (a run killed
+/// after renaming some files into place, beside an earlier run's summary).
+pub fn check_file_set(dir: &Path, summary: &serde_json::Value) -> Result<(), IoError> {
+    let Some(files) = summary.get("files").and_then(|f| f.as_object()) else {
+        return Ok(()); // a run folder from before file sets
+    };
+    let id = summary.get("run_id").and_then(|v| v.as_str()).unwrap_or("?");
+    for (name, f) in files {
+        let want = f.get("bytes").and_then(|b| b.as_u64());
+        let p = dir.join(name);
+        let have = std::fs::metadata(&p).ok().map(|m| m.len());
+        if want != have {
+            return Err(IoError::content(
+                p.display().to_string(),
+                format!(
+                    "not the file run {id} wrote ({} bytes, summary.json lists {}): the folder mixes the files of two runs (one interrupted while writing?); run it again",
+                    have.map_or("missing, 0".to_string(), |b| b.to_string()),
+                    want.map_or("?".to_string(), |b| b.to_string())
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Reads the `summary.json` of a run folder.
 pub fn read_summary(run_dir: &Path) -> Result<serde_json::Value, IoError> {
     let p = run_dir.join("summary.json");
@@ -169,12 +216,14 @@ pub fn read_summary(run_dir: &Path) -> Result<serde_json::Value, IoError> {
         path: p.clone(),
         source,
     })?;
-    serde_json::from_str(&text).map_err(|e| {
+    let summary: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
         IoError::content(
             p.display().to_string(),
             format!("{e} (expected the summary.json drivelab run writes)"),
         )
-    })
+    })?;
+    check_file_set(run_dir, &summary)?;
+    Ok(summary)
 }
 
 /// Formats a number for a CSV cell without allocating: an integral value (|x| < 2⁵³) as an

@@ -14,12 +14,21 @@ use parquet::schema::types::Type;
 
 use crate::error::IoError;
 
+/// The key of the run id in a trace file's metadata.
+pub const RUN_ID_KEY: &str = "drivelab.run_id";
+
 fn err(e: parquet::errors::ParquetError) -> IoError {
     IoError::content("timeseries.parquet", e.to_string())
 }
 
 /// The trace as a Parquet file's bytes.
 pub fn to_parquet(trace: &Trace) -> Result<Vec<u8>, IoError> {
+    to_parquet_tagged(trace, None)
+}
+
+/// The trace as a Parquet file's bytes, with the run's id as key-value metadata
+/// (`drivelab.run_id`) where given.
+pub fn to_parquet_tagged(trace: &Trace, run_id: Option<&str>) -> Result<Vec<u8>, IoError> {
     let names = std::iter::once("time_s").chain(trace.names.iter().map(String::as_str));
     let fields = names
         .map(|n| {
@@ -39,6 +48,12 @@ pub fn to_parquet(trace: &Trace) -> Result<Vec<u8>, IoError> {
     let props = Arc::new(
         WriterProperties::builder()
             .set_created_by(format!("drivelab {}", env!("CARGO_PKG_VERSION")))
+            .set_key_value_metadata(run_id.map(|id| {
+                vec![parquet::file::metadata::KeyValue::new(
+                    RUN_ID_KEY.to_string(),
+                    id.to_string(),
+                )]
+            }))
             .build(),
     );
     let mut out = Vec::new();
