@@ -37,7 +37,8 @@ pub fn vecto_table(s: &Summary) -> Vec<(&'static str, Option<f64>)> {
         ("E_inertia [kWh]", e.kinetic_change),
         ("E_residual [kWh]", e.residual),
     ];
-    let mut t: Vec<(&'static str, Option<f64>)> = row.into_iter().map(|(k, v)| (k, Some(v))).collect();
+    let mut t: Vec<(&'static str, Option<f64>)> =
+        row.into_iter().map(|(k, v)| (k, Some(v))).collect();
     t.splice(
         3..3,
         [
@@ -128,6 +129,10 @@ mod tests {
         assert_eq!(get("FC-Map [l/100km]"), None);
         assert_eq!(get("E_ret_loss [kWh]"), Some(1.5));
         let csv = vecto_table_csv(&z);
-        assert!(csv.lines().nth(1).unwrap().starts_with("3600.000000,0.000000,"));
+        assert!(csv
+            .lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("3600.000000,0.000000,"));
     }
 }

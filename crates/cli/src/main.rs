@@ -1121,7 +1121,8 @@ fn print_summary(s: &Summary) {
                 s.trace_rmse_kmh,
                 s.trace_max_error_kmh,
                 match &s.following {
-                    Some(f) if f.status != "followed" => format!(" — {}", f.status.replace('_', " ")),
+                    Some(f) if f.status != "followed" =>
+                        format!(" — {}", f.status.replace('_', " ")),
                     _ => String::new(),
                 }
             ),

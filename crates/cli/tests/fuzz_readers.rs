@@ -32,14 +32,49 @@ fn seed(rel: &str) -> Vec<u8> {
     if b.len() <= 4096 {
         return b;
     }
-    let cut = b[..4096].iter().rposition(|&c| c == b'\n').map_or(4096, |i| i + 1);
+    let cut = b[..4096]
+        .iter()
+        .rposition(|&c| c == b'\n')
+        .map_or(4096, |i| i + 1);
     b[..cut].to_vec()
 }
 
 const TOKENS: &[&str] = &[
-    "1e308", "-1e308", "1e-320", "-0", "0", "-1", "nan", "NaN", "inf", "-inf", "999999999999",
-    "4294967295", ",", ";", "\n", "\r\n", "\t", "\"", "'", "[", "]", "{", "}", "=", ".", "#", "\0",
-    "é", "\u{feff}", "  ", "[[", "]]", "true", "1.5", "18446744073709551616",
+    "1e308",
+    "-1e308",
+    "1e-320",
+    "-0",
+    "0",
+    "-1",
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    "999999999999",
+    "4294967295",
+    ",",
+    ";",
+    "\n",
+    "\r\n",
+    "\t",
+    "\"",
+    "'",
+    "[",
+    "]",
+    "{",
+    "}",
+    "=",
+    ".",
+    "#",
+    "\0",
+    "é",
+    "\u{feff}",
+    "  ",
+    "[[",
+    "]]",
+    "true",
+    "1.5",
+    "18446744073709551616",
 ];
 
 /// One mutation: (kind, position, argument).
@@ -48,7 +83,11 @@ type Op = (u8, u32, u32);
 fn mutate(seed: &[u8], ops: &[Op]) -> Vec<u8> {
     let mut b = seed.to_vec();
     for &(kind, pos, arg) in ops {
-        let at = if b.is_empty() { 0 } else { pos as usize % (b.len() + 1) };
+        let at = if b.is_empty() {
+            0
+        } else {
+            pos as usize % (b.len() + 1)
+        };
         match kind % 7 {
             0 if !b.is_empty() => {
                 let i = at.min(b.len() - 1);
@@ -168,7 +207,11 @@ fn vecto(ext: &str) -> Vec<Vec<u8>> {
             if p.is_dir() {
                 dirs.push(p);
             } else if p.extension().is_some_and(|x| x == ext) {
-                let rel = p.strip_prefix(root()).unwrap().to_string_lossy().into_owned();
+                let rel = p
+                    .strip_prefix(root())
+                    .unwrap()
+                    .to_string_lossy()
+                    .into_owned();
                 out.push(seed(&rel));
             }
         }
@@ -181,12 +224,24 @@ fn vecto(ext: &str) -> Vec<Vec<u8>> {
 fn vecto_tables() {
     use drivelab_io::vecto::{curves, fuel_map, table};
     let dec = |b: &[u8]| table::decode(b);
-    fuzz("vecto vfld", &vecto("vfld"), |b| curves::read_vfld(&dec(b), "f.vfld").is_ok());
-    fuzz("vecto vtlm", &vecto("vtlm"), |b| curves::read_vtlm(&dec(b), "f.vtlm").is_ok());
-    fuzz("vecto vrlm", &vecto("vrlm"), |b| curves::read_vrlm(&dec(b), "f.vrlm").is_ok());
-    fuzz("vecto vgbs", &vecto("vgbs"), |b| curves::read_vgbs(&dec(b), "f.vgbs").is_ok());
-    fuzz("vecto vtcc", &vecto("vtcc"), |b| curves::read_vtcc(&dec(b), "f.vtcc").is_ok());
-    fuzz("vecto vcdv", &vecto("vcdv"), |b| curves::read_vcdv(&dec(b), "f.vcdv").is_ok());
+    fuzz("vecto vfld", &vecto("vfld"), |b| {
+        curves::read_vfld(&dec(b), "f.vfld").is_ok()
+    });
+    fuzz("vecto vtlm", &vecto("vtlm"), |b| {
+        curves::read_vtlm(&dec(b), "f.vtlm").is_ok()
+    });
+    fuzz("vecto vrlm", &vecto("vrlm"), |b| {
+        curves::read_vrlm(&dec(b), "f.vrlm").is_ok()
+    });
+    fuzz("vecto vgbs", &vecto("vgbs"), |b| {
+        curves::read_vgbs(&dec(b), "f.vgbs").is_ok()
+    });
+    fuzz("vecto vtcc", &vecto("vtcc"), |b| {
+        curves::read_vtcc(&dec(b), "f.vtcc").is_ok()
+    });
+    fuzz("vecto vcdv", &vecto("vcdv"), |b| {
+        curves::read_vcdv(&dec(b), "f.vcdv").is_ok()
+    });
     fuzz("vecto vacc", &vecto("vacc"), |b| {
         drivelab_io::mission_csv::parse_vacc(&dec(b), "f.vacc").is_ok()
     });

@@ -377,7 +377,9 @@ fn inputs_are_read_to_a_size_limit() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(
-            err.contains("/dev/zero") && err.contains("2 MiB") && err.contains("DRIVELAB_MAX_INPUT_MB"),
+            err.contains("/dev/zero")
+                && err.contains("2 MiB")
+                && err.contains("DRIVELAB_MAX_INPUT_MB"),
             "{args:?}: {err}"
         );
     }
@@ -415,18 +417,40 @@ fn check_refuses_non_physical_vehicles() {
             .find(|l| l.starts_with("torque_nm"))
             .unwrap();
         let n = l.matches(',').count() + 1;
-        (l.to_string(), format!("torque_nm = [{}]", vec!["0"; n].join(", ")))
+        (
+            l.to_string(),
+            format!("torque_nm = [{}]", vec!["0"; n].join(", ")),
+        )
     };
     let cases: Vec<(String, String, &str)> = vec![
-        ("cda_m2 = 5.6 ".into(), "cda_m2 = 1e300 ".into(), "chassis.cda_m2 = 1e300"),
-        ("cda_m2 = 5.6 ".into(), "cda_m2 = 1e-300 ".into(), "chassis.cda_m2 = 1e-300"),
+        (
+            "cda_m2 = 5.6 ".into(),
+            "cda_m2 = 1e300 ".into(),
+            "chassis.cda_m2 = 1e300",
+        ),
+        (
+            "cda_m2 = 5.6 ".into(),
+            "cda_m2 = 1e-300 ".into(),
+            "chassis.cda_m2 = 1e-300",
+        ),
         (zero_fl.0, zero_fl.1, "engine.full_load.torque_nm"),
         (
             "idle_speed_rpm = 600.0            # [C.1] ECU.IdleSpeed\nstall".into(),
             "idle_speed_rpm = 9000.0\nstall".into(),
             "engine.idle_speed_rpm = 9000",
         ),
-        ("pedal_pct = [0.0, 100.0]".into(), "pedal_pct = [0.0, 200.0]".into(), "pedal_pct[1] = 200"),
+        (
+            "pedal_pct = [0.0, 100.0]".into(),
+            "pedal_pct = [0.0, 200.0]".into(),
+            "pedal_pct[1] = 200",
+        ),
+        // Found by tests/security/probe_cli.py: a NaN the section's own checks let through
+        // once panicked in the driver.
+        (
+            "clutch_engage_start_full_pedal_rpm = 1000.0".into(),
+            "clutch_engage_start_full_pedal_rpm = nan".into(),
+            "driver.clutch_engage_start_full_pedal_rpm = NaN",
+        ),
         (
             "ratios = [3.4, 2.6, 2.1, 1.5, 1.2, 1.0]".into(),
             "ratios = [1.0, 1.2, 1.5, 2.1, 2.6, 3.4]".into(),
@@ -437,7 +461,11 @@ fn check_refuses_non_physical_vehicles() {
         assert!(base.contains(&from), "{from}");
         let f = write(dir.path(), "v.toml", &base.replacen(&from, &to, 1));
         for args in [vec!["check", &f], vec!["run", "--quiet", "--vehicle", &f]] {
-            let o = drivelab().args(&args).current_dir(dir.path()).output().unwrap();
+            let o = drivelab()
+                .args(&args)
+                .current_dir(dir.path())
+                .output()
+                .unwrap();
             let err = String::from_utf8_lossy(&o.stderr);
             assert_eq!(o.status.code(), Some(2), "{to}: {err}");
             assert!(err.contains("v.toml:") && err.contains(want), "{to}: {err}");
@@ -465,9 +493,16 @@ fn a_run_that_cannot_follow_says_so() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("warning: the vehicle rolled backwards"), "{err}");
+    assert!(
+        err.contains("warning: the vehicle rolled backwards"),
+        "{err}"
+    );
     let s = summary_of(&out);
-    assert_eq!(s["following"]["status"], "rolled_back", "{}", s["following"]);
+    assert_eq!(
+        s["following"]["status"], "rolled_back",
+        "{}",
+        s["following"]
+    );
     assert!(s["distance_km"].as_f64().unwrap() < 0.0);
     assert!(s["fuel_l_per_100km"].is_null() && s["co2_g_per_km"].is_null());
     assert!(s["fuel_kg"].as_f64().unwrap() > 0.0);
@@ -475,18 +510,33 @@ fn a_run_that_cannot_follow_says_so() {
     let idle = write(dir.path(), "idle.csv", "time_s,speed_kmh\n0,0\n60,0\n");
     let out = dir.path().join("idle");
     let o = drivelab()
-        .args(["run", "--quiet", "--vehicle", "city-bus", "--cycle", &idle, "--out"])
+        .args([
+            "run",
+            "--quiet",
+            "--vehicle",
+            "city-bus",
+            "--cycle",
+            &idle,
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();
     assert!(o.status.success());
     let s = summary_of(&out);
     assert!(s["fuel_l_per_100km"].is_null(), "{}", s["fuel_l_per_100km"]);
-    assert!(s["fuel_l"].as_f64().unwrap() > 0.01, "an idling engine burns fuel");
+    assert!(
+        s["fuel_l"].as_f64().unwrap() > 0.01,
+        "an idling engine burns fuel"
+    );
     assert_eq!(s["following"]["status"], "followed");
     let vsum = std::fs::read_to_string(out.join("vecto_summary.csv")).unwrap();
     let cells: Vec<&str> = vsum.lines().nth(1).unwrap().split(',').collect();
-    assert_eq!(&cells[3..6], ["", "", ""], "per-distance cells empty: {vsum}");
+    assert_eq!(
+        &cells[3..6],
+        ["", "", ""],
+        "per-distance cells empty: {vsum}"
+    );
 }
 
 /// Trace following is watched at every model step: the same figures whatever the recording
@@ -506,7 +556,10 @@ fn following_figures_do_not_depend_on_the_recording_rate() {
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let s = summary_of(&out);
-        seen.push((s["trace_rmse_kmh"].as_f64().unwrap(), s["trace_max_error_kmh"].as_f64().unwrap()));
+        seen.push((
+            s["trace_rmse_kmh"].as_f64().unwrap(),
+            s["trace_max_error_kmh"].as_f64().unwrap(),
+        ));
     }
     assert!(seen[0].0 > 0.1, "{seen:?}");
     assert!(seen.windows(2).all(|w| w[0] == w[1]), "{seen:?}");
@@ -541,18 +594,46 @@ fn run_report_and_compare_mark_dead_runs_interrupted() {
     let conn = rusqlite::Connection::open(ws.join("catalog.sqlite")).unwrap();
     // Counted with SQL: the catalog's own listing would sweep.
     let running = || -> i64 {
-        conn.query_row("SELECT COUNT(*) FROM runs WHERE status = 'running'", [], |r| r.get(0))
-            .unwrap()
+        conn.query_row(
+            "SELECT COUNT(*) FROM runs WHERE status = 'running'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap()
     };
     for cmd in [
-        vec!["compare".to_string(), a.display().to_string(), b.display().to_string()],
-        vec!["report".into(), a.display().to_string(), "-o".into(), dir.path().join("r.html").display().to_string()],
-        vec!["run".into(), "--quiet".into(), "--cycle".into(), cycle.clone(), "--out".into(), a.display().to_string()],
+        vec![
+            "compare".to_string(),
+            a.display().to_string(),
+            b.display().to_string(),
+        ],
+        vec![
+            "report".into(),
+            a.display().to_string(),
+            "-o".into(),
+            dir.path().join("r.html").display().to_string(),
+        ],
+        vec![
+            "run".into(),
+            "--quiet".into(),
+            "--cycle".into(),
+            cycle.clone(),
+            "--out".into(),
+            a.display().to_string(),
+        ],
     ] {
         insert(&conn);
         assert_eq!(running(), 1);
-        let o = drivelab().args(&cmd).current_dir(dir.path()).output().unwrap();
-        assert!(o.status.success(), "{cmd:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let o = drivelab()
+            .args(&cmd)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{cmd:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert_eq!(running(), 0, "{cmd:?} left the dead run running");
     }
 }
@@ -565,7 +646,11 @@ fn run_report_and_compare_mark_dead_runs_interrupted() {
 fn a_runs_files_are_one_recognisable_set() {
     let dir = tempfile::tempdir().unwrap();
     let cycle = write(dir.path(), "short.csv", SHORT);
-    let long = write(dir.path(), "long.csv", "time_s,speed_kmh\n0,0\n2,0\n30,50\n60,50\n80,0\n85,0\n");
+    let long = write(
+        dir.path(),
+        "long.csv",
+        "time_s,speed_kmh\n0,0\n2,0\n30,50\n60,50\n80,0\n85,0\n",
+    );
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     for (out, c) in [(&a, &cycle), (&b, &long)] {
         let o = drivelab()
@@ -581,8 +666,16 @@ fn a_runs_files_are_one_recognisable_set() {
     let toml = std::fs::read_to_string(a.join("vehicle.toml")).unwrap();
     assert_eq!(toml.lines().next().unwrap(), format!("# drivelab run {id}"));
     let parquet = std::fs::read(a.join("timeseries.parquet")).unwrap();
-    assert!(parquet.windows(id.len()).any(|w| w == id.as_bytes()), "run id in the Parquet metadata");
-    for f in ["timeseries.csv", "timeseries.parquet", "vecto_summary.csv", "vehicle.toml"] {
+    assert!(
+        parquet.windows(id.len()).any(|w| w == id.as_bytes()),
+        "run id in the Parquet metadata"
+    );
+    for f in [
+        "timeseries.csv",
+        "timeseries.parquet",
+        "vecto_summary.csv",
+        "vehicle.toml",
+    ] {
         assert_eq!(
             s["files"][f]["bytes"].as_u64(),
             Some(std::fs::metadata(a.join(f)).unwrap().len()),
@@ -594,11 +687,19 @@ fn a_runs_files_are_one_recognisable_set() {
     // b's trace beside a's summary: refused.
     std::fs::copy(b.join("timeseries.csv"), a.join("timeseries.csv")).unwrap();
     for cmd in ["compare", "report"] {
-        let o = drivelab().arg(cmd).arg(&a).arg(&b).current_dir(dir.path()).output().unwrap();
+        let o = drivelab()
+            .arg(cmd)
+            .arg(&a)
+            .arg(&b)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
         assert!(
-            err.contains("timeseries.csv") && err.contains(&id) && err.contains("mixes the files of two runs"),
+            err.contains("timeseries.csv")
+                && err.contains(&id)
+                && err.contains("mixes the files of two runs"),
             "{cmd}: {err}"
         );
     }

@@ -527,7 +527,8 @@ mod tests {
         let ws = tempfile::tempdir().unwrap();
         let path = ws.path().join("catalog.sqlite");
         let conn = Connection::open(&path).unwrap();
-        conn.execute_batch(&SCHEMA.replace("    pid_start   INTEGER,\n", "")).unwrap();
+        conn.execute_batch(&SCHEMA.replace("    pid_start   INTEGER,\n", ""))
+            .unwrap();
         conn.execute(
             "INSERT INTO runs (source, vehicle, scenario, status, dir, pid) VALUES ('cli', 'x', 'wot', 'running', 'd', 2147483000)",
             [],
@@ -546,5 +547,4 @@ mod tests {
         };
         assert!(c.start(&s).is_ok());
     }
-
 }

@@ -190,7 +190,10 @@ pub fn check_file_set(dir: &Path, summary: &serde_json::Value) -> Result<(), IoE
     let Some(files) = summary.get("files").and_then(|f| f.as_object()) else {
         return Ok(()); // a run folder from before file sets
     };
-    let id = summary.get("run_id").and_then(|v| v.as_str()).unwrap_or("?");
+    let id = summary
+        .get("run_id")
+        .and_then(|v| v.as_str())
+        .unwrap_or("?");
     for (name, f) in files {
         let want = f.get("bytes").and_then(|b| b.as_u64());
         let p = dir.join(name);
@@ -330,7 +333,13 @@ mod tests {
     fn csv_numbers_read_back_exactly() {
         use proptest::prelude::*;
         let mut n = Number::default();
-        for (x, want) in [(3.0, "3"), (-2.0, "-2"), (0.0, "0"), (0.5, "0.5"), (1e300, "1e300")] {
+        for (x, want) in [
+            (3.0, "3"),
+            (-2.0, "-2"),
+            (0.0, "0"),
+            (0.5, "0.5"),
+            (1e300, "1e300"),
+        ] {
             assert_eq!(std::str::from_utf8(n.format(x)).unwrap(), want);
         }
         proptest!(ProptestConfig::with_cases(20_000), |(bits in any::<u64>())| {

@@ -146,7 +146,7 @@ impl FollowMonitor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    
+
     fn monitor() -> (FollowMonitor, Bus, SignalId, SignalId) {
         let mut r = Registry::new();
         let t = r.register("Cycle_TargetSpeed_kmh", "test", "").unwrap();
@@ -174,7 +174,14 @@ mod tests {
             let steps = (secs * 100.0) as usize + 200;
             for k in 0..steps {
                 bus.set(t, 50.0);
-                bus.set(v, if k >= 100 && k < 100 + (secs * 100.0) as usize { 40.0 } else { 50.0 });
+                bus.set(
+                    v,
+                    if k >= 100 && k < 100 + (secs * 100.0) as usize {
+                        40.0
+                    } else {
+                        50.0
+                    },
+                );
                 m.sample(&bus, k as f64 * 0.01);
             }
             let f = m.finish();

@@ -4,7 +4,8 @@
 //! Each component validates its own section (positive masses, monotonic axes, efficiencies in
 //! (0, 1]); what a section cannot see alone, or a magnitude that is a typing slip, is refused
 //! here, before anything runs, naming the field (`drivelab check` reports the same):
-//! * **magnitude**: every number of the file is 0 or within `10⁻⁹ … 10⁹` of its unit (the file's
+//! * **magnitude**: every number of the file is finite (TOML's `nan` and `inf` are refused) and
+//!   0 or within `10⁻⁹ … 10⁹` of its unit (the file's
 //!   units are SI or engineering units: kg, m², N·m, rpm, W, s, %). `cda_m2 = 1e300` or an
 //!   inertia of `1e-300` would otherwise run and produce infinities or a solver with no step;
 //! * **full load**: the engine's full-load curve must reach a positive torque somewhere;
@@ -24,7 +25,8 @@ pub const MAX_MAGNITUDE: f64 = 1e9;
 
 /// Refuses what no vehicle can have (module doc).
 pub fn check(p: &VehicleParams) -> Result<(), CoreError> {
-    let v = serde_json::to_value(p)
+    // As TOML, not JSON: JSON has no NaN (it would turn into null and slip through).
+    let v = toml::Value::try_from(p)
         .map_err(|e| CoreError::param("vehicle", e, "a vehicle that serialises"))?;
     magnitudes(&v, &mut String::new())?;
     let fl = &p.engine.full_load;
@@ -35,7 +37,11 @@ pub fn check(p: &VehicleParams) -> Result<(), CoreError> {
             "a full-load curve with a positive torque (the engine must be able to deliver torque)",
         ));
     }
-    let max_rpm = fl.speed_rpm.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let max_rpm = fl
+        .speed_rpm
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
     for (field, idle) in [
         ("engine.idle_speed_rpm", p.engine.idle_speed_rpm),
         ("ecu.idle_speed_rpm", p.ecu.idle_speed_rpm),
@@ -86,24 +92,11 @@ pub fn check(p: &VehicleParams) -> Result<(), CoreError> {
     Ok(())
 }
 
-fn magnitudes(v: &serde_json::Value, path: &mut String) -> Result<(), CoreError> {
+fn magnitudes(v: &toml::Value, path: &mut String) -> Result<(), CoreError> {
     match v {
-        serde_json::Value::Number(n) => {
-            if let Some(x) = n.as_f64() {
-                let a = x.abs();
-                if a != 0.0 && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&a) {
-                    return Err(CoreError::param(
-                        path.clone(),
-                        format!("{x:e}"),
-                        format!(
-                            "0 or a magnitude within {MIN_MAGNITUDE:e} … {MAX_MAGNITUDE:e} \
-                             (in the unit the key names): no vehicle has this value"
-                        ),
-                    ));
-                }
-            }
-        }
-        serde_json::Value::Array(a) => {
+        toml::Value::Float(x) => check_number(*x, path)?,
+        toml::Value::Integer(i) => check_number(*i as f64, path)?,
+        toml::Value::Array(a) => {
             for (i, x) in a.iter().enumerate() {
                 let len = path.len();
                 path.push_str(&format!("[{i}]"));
@@ -111,7 +104,7 @@ fn magnitudes(v: &serde_json::Value, path: &mut String) -> Result<(), CoreError>
                 path.truncate(len);
             }
         }
-        serde_json::Value::Object(m) => {
+        toml::Value::Table(m) => {
             for (k, x) in m {
                 let len = path.len();
                 if !path.is_empty() {
@@ -123,6 +116,21 @@ fn magnitudes(v: &serde_json::Value, path: &mut String) -> Result<(), CoreError>
             }
         }
         _ => {}
+    }
+    Ok(())
+}
+
+fn check_number(x: f64, path: &str) -> Result<(), CoreError> {
+    let a = x.abs();
+    if x.is_nan() || (a != 0.0 && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&a)) {
+        return Err(CoreError::param(
+            path,
+            format!("{x:e}"),
+            format!(
+                "a finite number, 0 or of magnitude {MIN_MAGNITUDE:e} … {MAX_MAGNITUDE:e} \
+                 (in the unit the key names): no vehicle has this value"
+            ),
+        ));
     }
     Ok(())
 }

@@ -1,0 +1,148 @@
+#!/usr/bin/env python3
+"""The robustness probe of the command line: bad files, flags and combinations, as a user or a
+script might give them, each run once against the binary.
+
+    python3 tests/security/probe_cli.py target/release/drivelab
+
+An input is handled **cleanly** when drivelab either refuses it (exit 2, a one-line `error:`
+naming what is wrong, nothing written) or runs it (exit 0, a summary.json with only finite
+numbers) — within 60 s. It is a **defect** when drivelab panics, dies of a signal, hangs, exits
+otherwise, writes outside its output folder, or leaves a non-finite number in a result. Prints
+one line per defect and the counts; exit 1 if any defect. Python's standard library only.
+"""
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+BIN = os.path.abspath(sys.argv[1])
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+PRESET = open(os.path.join(ROOT, "data/presets/city-bus.toml")).read()
+SHORT = "time_s,speed_kmh\n0,0\n2,0\n20,40\n30,40\n40,0\n45,0\n"
+
+work = tempfile.mkdtemp(prefix="drivelab-probe-")
+ws = os.path.join(work, "ws")
+cases = []
+
+
+def f(name, text):
+    p = os.path.join(work, name)
+    with open(p, "w") as fh:
+        fh.write(text)
+    return p
+
+
+def case(label, args):
+    cases.append((label, args))
+
+
+short = f("short.csv", SHORT)
+run = ["run", "--quiet", "--cycle", short]
+
+# Flags with values out of range or not numbers.
+for flag, values in {
+    "--step-ms": ["0", "-1", "1e-9", "1e9", "nan", "inf", "x"],
+    "--record-hz": ["0", "-5", "1e9", "nan", "0.0001"],
+    "--payload-kg": ["-1e9", "1e12", "nan"],
+}.items():
+    for v in values:
+        case(f"{flag} {v}", run + [flag, v])
+for scen, extra in [
+    ("cruise", ["--duration-s", "1e12"]), ("cruise", ["--speed-kmh", "1e300"]),
+    ("cruise", ["--speed-kmh", "-5"]), ("cruise", ["--grade-pct", "1e3"]),
+    ("wot", ["--pedal-pct", "200"]), ("wot", ["--pedal-pct", "-1"]),
+    ("wot", ["--duration-s", "-1"]), ("coastdown", ["--from-kmh", "10", "--to-kmh", "80"]),
+    ("stall", []), ("gradeability", ["--max-slip-s", "0"]), ("nonsense", []),
+]:
+    case(f"--scenario {scen} {' '.join(extra)}", ["run", "--quiet", "--scenario", scen] + extra)
+# Overrides and faults.
+for o in ["Gearbox_Gear_1=7", "Gearbox_Gear_1=1e300", "Vehicle_Speed_kmh=1e300",
+          "Road_Grade_pct=30", "Road_Grade_pct=-80", "No_Such_Signal=1", "Engine_Speed_rpm=nan",
+          "EngineCmd_Torque_Nm=-1e9", "=", "Road_Grade_pct"]:
+    case(f"--override {o}", run + ["--override", o])
+for fl in ["scale:Vehicle_Speed_kmh=1e300", "soc_bias_pct=1e9", "junk", "scale:=1"]:
+    case(f"--fault {fl}", run + ["--fault", fl])
+# Files that are not what they claim.
+os.makedirs(os.path.join(work, "adir"), exist_ok=True)
+for what, path in [("missing", os.path.join(work, "missing.csv")), ("a folder", os.path.join(work, "adir")),
+                   ("/dev/zero", "/dev/zero"), ("/dev/null", "/dev/null"),
+                   ("binary", f("bin.csv", "\x00\x01\x02" * 100))]:
+    case(f"--cycle {what}", ["run", "--quiet", "--cycle", path])
+    case(f"--vehicle {what}", ["run", "--quiet", "--cycle", short, "--vehicle", path])
+case("--cycle and --mission", run + ["--mission", "urban_delivery"])
+# Drive cycles.
+for name, text in {
+    "empty": "", "header only": "time_s,speed_kmh\n", "one row": "time_s,speed_kmh\n0,0\n",
+    "time backwards": "time_s,speed_kmh\n0,0\n10,5\n5,5\n",
+    "negative speed": "time_s,speed_kmh\n0,0\n10,-20\n20,0\n",
+    "nan speed": "time_s,speed_kmh\n0,0\n10,nan\n20,0\n",
+    "huge speed": "time_s,speed_kmh\n0,0\n10,1e300\n20,0\n",
+    "ends at 1e9 s": "time_s,speed_kmh\n0,0\n1e9,0\n",
+    "ends at 1e300 s": "time_s,speed_kmh\n0,0\n1e300,0\n",
+    "unknown column": "time_s,speed_kmh,grade\n0,0,0\n10,5,0\n",
+    "duplicate column": "time_s,speed_kmh,speed_kmh\n0,0,0\n10,5,5\n",
+    "text cell": "time_s,speed_kmh\n0,0\n10,fast\n",
+    "ragged": "time_s,speed_kmh\n0,0\n10\n",
+    "grade 1e3": "time_s,speed_kmh,grade_pct\n0,0,0\n20,20,1000\n40,0,0\n",
+}.items():
+    case(f"cycle: {name}", ["run", "--quiet", "--cycle", f(re.sub(r"\W", "_", name) + ".csv", text)])
+# Vehicle files: each number of the city bus set to values no vehicle has, and broken syntax.
+for preset in ["city-bus", "city-bus-at6", "hybrid-truck"]:
+    text = open(os.path.join(ROOT, f"data/presets/{preset}.toml")).read()
+    numbers = [(m.start(1), m.end(1), m.group(0)) for m in re.finditer(r"^\w+ = (-?[0-9.e+-]+)", text, re.M)]
+    for k, (a, b, line) in enumerate(numbers):
+        for v in ["1e300", "-1e300", "1e-300", "nan"]:
+            name = f"{preset}-{k}-{v}.toml"
+            case(f"{preset}: {line.split(' =')[0]} = {v}", run + ["--vehicle", f(name, text[:a] + v + text[b:])])
+for name, text in {
+    "truncated": PRESET[: len(PRESET) // 2], "name ../../x": PRESET.replace('name = "city-bus"', 'name = "../../x"', 1),
+    "name empty": PRESET.replace('name = "city-bus"', 'name = ""', 1),
+    "ascending ratios": PRESET.replace("ratios = [3.4, 2.6, 2.1, 1.5, 1.2, 1.0]", "ratios = [1.0, 1.2, 1.5, 2.1, 2.6, 3.4]", 1),
+    "pedal 200 %": PRESET.replace("pedal_pct = [0.0, 100.0]", "pedal_pct = [0.0, 200.0]", 1),
+    "unknown key": PRESET + "\n[chassis_extra]\nx = 1\n", "not toml": "{{{",
+}.items():
+    case(f"vehicle: {name}", run + ["--vehicle", f(re.sub(r"\W", "_", name) + ".toml", text)])
+# Other commands.
+for args in [["check", "/dev/zero"], ["compare", work, work], ["report", os.path.join(work, "adir")],
+             ["verify", work, work], ["import", "vecto", "/etc/passwd"], ["fmu", "--library", "/etc/passwd"],
+             ["hils", "--cycle", short], ["whtc", "--cycle", f("w.csv", "x\n")], ["list", "nothing"]]:
+    case(" ".join(args[:2]), args)
+
+clean, defects = 0, []
+for label, args in cases:
+    out = os.path.join(work, "out", str(len(defects) + clean))
+    cmd = [BIN] + args + (["--out", out] if args[0] == "run" else [])
+    env = dict(os.environ, DRIVELAB_WORKSPACE=ws, RUST_BACKTRACE="0")
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=work, env=env)
+    except subprocess.TimeoutExpired:
+        defects.append((label, "hung (over 60 s)"))
+        continue
+    err = p.stderr
+    why = None
+    if "panicked" in err or p.returncode < 0 or p.returncode not in (0, 2):
+        why = f"exit {p.returncode}: {err.strip()[-300:]}"
+    elif p.returncode == 2 and not err.strip().startswith("error"):
+        why = f"exit 2 without an error line: {err.strip()[:200]}"
+    elif p.returncode == 0 and args[0] == "run":
+        try:
+            text = open(os.path.join(out, "summary.json")).read()
+            bad = [w for w in ("NaN", "Infinity") if w in text]
+            if bad:
+                why = f"summary.json holds {bad[0]}"
+        except OSError as e:
+            why = f"exit 0 but no summary.json ({e})"
+    if os.path.exists(os.path.join(os.path.dirname(work), "x")):
+        why = "wrote outside the workspace"
+    if why:
+        defects.append((label, why))
+    else:
+        clean += 1
+
+for label, why in defects:
+    print(f"DEFECT {label}: {why}")
+print(f"probe: {len(cases)} inputs tried, {clean} handled cleanly, {len(defects)} defects")
+sys.exit(1 if defects else 0)
