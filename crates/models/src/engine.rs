@@ -356,6 +356,19 @@ impl Engine {
     /// Advances the engine over a step of `h` at speed `w` (start of step).
     #[inline]
     pub fn step(&mut self, cmd: &EngineCmd, w: RadPerSec, h: Seconds) -> EngineOut {
+        let mut out = EngineOut::new(0.0, 0.0, 0.0, 0.0, 0.0);
+        self.step_into(cmd, w, h, &mut out);
+        out
+    }
+
+    /// As [`Engine::step`], writing into `out` (the component keeps its output in place: no
+    /// copy of the result through the stack).
+    pub fn step_into(&mut self, cmd: &EngineCmd, w: RadPerSec, h: Seconds, out: &mut EngineOut) {
+        *out = self.step_value(cmd, w, h);
+    }
+
+    #[inline(always)]
+    fn step_value(&mut self, cmd: &EngineCmd, w: RadPerSec, h: Seconds) -> EngineOut {
         let (w, h) = (w.0, h.0);
         let [tmax, fr, inst_max] = self.curves.eval(w);
         let st = &mut self.state;
@@ -596,7 +609,8 @@ impl Component for EngineComponent {
             ignition: bus.get(self.cmd[1]) >= 0.5,
             exhaust_brake: bus.get(self.cmd[2]) >= 0.5,
         };
-        self.out = self.engine.step(&cmd, RadPerSec(w), Seconds(s.h()));
+        self.engine
+            .step_into(&cmd, RadPerSec(w), Seconds(s.h()), &mut self.out);
         s.set_torque(self.torque, self.out.torque.0);
         if self.dc {
             s.dc_draw(self.out.starter.0 * w);

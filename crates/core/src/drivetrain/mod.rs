@@ -594,9 +594,12 @@ impl Drivetrain {
                 let i = &self.inputs;
                 let (kin, st) = i.frictions[0];
                 let g = i.gears[0];
+                // Whole-array copies (vector moves): element-wise stores read back by the
+                // solver's vector loads would stall on store forwarding.
+                let arr = |v: &[f64]| -> [f64; 3] { v[..3].try_into().unwrap_or([0.0; 3]) };
                 let inp = StepInput {
-                    torque: [i.torque[0], i.torque[1], i.torque[2]],
-                    ground_capacity: [i.ground[0], i.ground[1], i.ground[2]],
+                    torque: arr(&i.torque),
+                    ground_capacity: arr(&i.ground),
                     couplings: [
                         Coupling::Friction {
                             kinetic: kin,
