@@ -69,6 +69,8 @@ struct Open {
 pub struct ShiftMonitor {
     ids: Ids,
     a_filtered: f64,
+    /// The filter's step and weights `(h, 1/(1+k), k/(1+k))`.
+    weights: (f64, f64, f64),
     /// The acceleration of the step before (a shift's drop is measured from it).
     a_before: f64,
     primed: bool,
@@ -95,6 +97,7 @@ impl ShiftMonitor {
         Some(Self {
             ids,
             a_filtered: 0.0,
+            weights: (f64::NAN, 0.0, 0.0),
             a_before: 0.0,
             primed: false,
             open: None,
@@ -113,8 +116,13 @@ impl ShiftMonitor {
             self.a_before = a;
             self.primed = true;
         }
-        let k = h / JERK_TAU_S;
-        self.a_filtered = (self.a_filtered + k * a) / (1.0 + k);
+        // Implicit Euler of the first-order filter, a_f ← (a_f + k·a)/(1 + k), k = h/τ, with
+        // the two weights formed once per step size (no division in the loop-carried chain).
+        if self.weights.0 != h {
+            let k = h / JERK_TAU_S;
+            self.weights = (h, 1.0 / (1.0 + k), k / (1.0 + k));
+        }
+        self.a_filtered = self.a_filtered * self.weights.1 + a * self.weights.2;
         let jerk = (a - self.a_filtered) / JERK_TAU_S;
         let gear = bus.get(id.gear);
         let cmd = bus.get(id.cmd);
