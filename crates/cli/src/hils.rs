@@ -348,6 +348,7 @@ pub fn hils(a: &HilsArgs) -> Res {
             results::folder_name(&cycle.name)
         ))
     });
+    let run_id = results::begin_run_files(&out)?;
     let p10 = engine_profile(&fine_run.trace, 10.0).ok_or("no engine signals recorded")?;
     let p1 = engine_profile(&fine_run.trace, 1.0).ok_or("no engine signals recorded")?;
     for (name, rows) in [
@@ -445,11 +446,22 @@ pub fn hils(a: &HilsArgs) -> Res {
             "hybrid_saving_pct": saving,
         },
     });
+    // The summary, removed before the first file and written last, lists every file of the run.
     results::write_json(&out.join("hils.json"), &report)?;
-    results::write_json(&out.join("summary.json"), &c.summary)?;
     results::write_trace_csv(&out.join("timeseries.csv"), &c.result.trace)?;
-    let toml = vehicle_file::to_toml(&p)?;
-    results::write_atomic(&out.join("vehicle.toml"), |w| w.write_all(toml.as_bytes()))?;
+    crate::write_vehicle_toml(&out, &p, &run_id)?;
+    results::finish_run_files(
+        &out,
+        &serde_json::to_value(&c.summary)?,
+        &run_id,
+        &[
+            "engine_profile_10hz.csv",
+            "engine_profile_1hz.csv",
+            "hils.json",
+            "timeseries.csv",
+            "vehicle.toml",
+        ],
+    )?;
     println!(
         "verdict: {}  ({}/hils.json, summary.json, timeseries.csv, vehicle.toml)",
         if passed { "PASS" } else { "FAIL" },

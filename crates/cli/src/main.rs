@@ -969,16 +969,7 @@ fn save_outputs(
     trace: &drivelab_core::trace::Trace,
     params: &VehicleParams,
 ) -> Res {
-    // The summary goes first and comes back last: a run killed while writing leaves a folder
-    // without one (clearly unfinished), never new files beside an earlier run's summary.
-    let summary_path = out.join("summary.json");
-    match std::fs::remove_file(&summary_path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            return Err(format!("{}: cannot replace it: {e}", summary_path.display()).into())
-        }
-        _ => {}
-    }
-    let run_id = results::new_run_id();
+    let run_id = results::begin_run_files(out)?;
     results::write_trace_csv(&out.join("timeseries.csv"), trace)?;
     let parquet = drivelab_io::trace_parquet::to_parquet_tagged(trace, Some(&run_id))?;
     results::write_atomic(&out.join("timeseries.parquet"), |w| w.write_all(&parquet))?;
@@ -986,23 +977,32 @@ fn save_outputs(
     results::write_atomic(&out.join("vecto_summary.csv"), |w| {
         w.write_all(vsum.as_bytes())
     })?;
-    let toml = vehicle_file::to_toml(params)?;
-    results::write_atomic(&out.join("vehicle.toml"), |w| {
-        writeln!(w, "# drivelab run {run_id}")?;
-        w.write_all(toml.as_bytes())
-    })?;
-    let mut json = json.clone();
-    json["run_id"] = run_id.into();
-    json["files"] = results::file_set(
+    write_vehicle_toml(out, params, &run_id)?;
+    results::finish_run_files(
         out,
+        json,
+        &run_id,
         &[
             "timeseries.csv",
             "timeseries.parquet",
             "vecto_summary.csv",
             "vehicle.toml",
         ],
-    );
-    results::write_json(&summary_path, &json)?;
+    )?;
+    Ok(())
+}
+
+/// A run's `vehicle.toml`, its first line naming the run.
+pub(crate) fn write_vehicle_toml(
+    out: &std::path::Path,
+    params: &VehicleParams,
+    run_id: &str,
+) -> Res {
+    let toml = vehicle_file::to_toml(params)?;
+    results::write_atomic(&out.join("vehicle.toml"), |w| {
+        writeln!(w, "# drivelab run {run_id}")?;
+        w.write_all(toml.as_bytes())
+    })?;
     Ok(())
 }
 

@@ -173,6 +173,34 @@ pub fn new_run_id() -> String {
     format!("{ms:x}-{:x}", std::process::id())
 }
 
+/// Starts writing a run's files into `dir`: removes its old `summary.json` (so a run killed
+/// while writing leaves a folder without one, never new files beside an old summary) and
+/// returns the new run's id. End with [`finish_run_files`].
+pub fn begin_run_files(dir: &Path) -> Result<String, IoError> {
+    let p = dir.join("summary.json");
+    match std::fs::remove_file(&p) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(IoError::Fs { path: p, source: e })
+        }
+        _ => {}
+    }
+    Ok(new_run_id())
+}
+
+/// Ends a run's files: writes `summary.json` last, with the run's id and the sizes of the
+/// `files` written before it.
+pub fn finish_run_files(
+    dir: &Path,
+    summary: &serde_json::Value,
+    run_id: &str,
+    files: &[&str],
+) -> Result<(), IoError> {
+    let mut json = summary.clone();
+    json["run_id"] = run_id.into();
+    json["files"] = file_set(dir, files);
+    write_json(&dir.join("summary.json"), &json)
+}
+
 /// The `files` entry of a summary: each of the run's files in `dir` with its size in bytes.
 pub fn file_set(dir: &Path, names: &[&str]) -> serde_json::Value {
     let mut m = serde_json::Map::new();
