@@ -123,6 +123,10 @@ pub struct GraphSolver {
     newly: Vec<bool>,
     gmode: Vec<GMode>,
     flips: Vec<u8>,
+    /// Switched by the current check's constraint pass (friction elements, then bodies): an
+    /// element that just broke away or unpinned is not judged again on the speeds of the
+    /// solve that held it.
+    switched: Vec<bool>,
     /// The modes packed two bits an item ([`GraphSolver::encode`]): a cache probe compares a
     /// word or two.
     structure: Vec<u64>,
@@ -164,6 +168,7 @@ impl GraphSolver {
             newly: vec![false; t.frictions.len()],
             gmode: vec![GMode::None; n],
             flips: vec![0; items],
+            switched: vec![false; t.frictions.len() + n],
             structure: vec![0; items.div_ceil(32).max(1)],
             active: Vec::with_capacity(t.frictions.len()),
             last_entry: 0,
@@ -569,22 +574,68 @@ impl GraphSolver {
     /// Checks every element against what the solve assumed and switches the inconsistent
     /// ones; returns whether anything changed. On the `last` iteration only the limits are
     /// enforced (a stuck element over its capacity slips; nothing new sticks).
+    ///
+    /// Directions first: a reaction computed with a mesh's power flowing the wrong way is not
+    /// the reaction of the consistent structure, so while any direction switches, no element
+    /// is judged against its capacity on it (the next solve, with the directions right, does
+    /// that).
     fn check(&mut self, t: &Topology, inp: &Inputs, ei: usize, h: f64, last: bool) -> bool {
         let n = t.bodies.len();
         let [og, _, ob, op] = Self::offsets(t);
         let mut changed = false;
+        let nf = t.frictions.len();
         let entry = &self.cache[ei];
+        if !last {
+            for (ci, &c) in entry.cons.iter().enumerate() {
+                let lam = self.lambda[ci];
+                match c {
+                    Con::Gear(gi) => {
+                        let fwd = lam >= 0.0;
+                        if fwd != self.gear_fwd[gi] && self.flips[gi] < MAX_FLIPS {
+                            self.gear_fwd[gi] = fwd;
+                            self.flips[gi] += 1;
+                            changed = true;
+                        }
+                    }
+                    Con::Friction(fi) => {
+                        let f = &t.frictions[fi];
+                        if f.b.is_some() && f.efficiency != 1.0 {
+                            let fwd = lam >= 0.0;
+                            if fwd != self.fric_fwd[fi] && self.flips[og + fi] < MAX_FLIPS {
+                                self.fric_fwd[fi] = fwd;
+                                self.flips[og + fi] += 1;
+                                changed = true;
+                            }
+                        }
+                    }
+                    Con::Pin(_) => {}
+                    Con::Planet(pi) => {
+                        let p = t.planetaries[pi];
+                        let rel = 0.5
+                            * (self.speed[p.sun.0] - self.speed[p.carrier.0]
+                                + self.w_end[p.sun.0]
+                                - self.w_end[p.carrier.0]);
+                        let power = lam * rel;
+                        let fwd = power <= 0.0;
+                        if fwd != self.planet_fwd[pi]
+                            && power.abs() > 1e-9
+                            && self.flips[ob + pi] < MAX_FLIPS
+                        {
+                            self.planet_fwd[pi] = fwd;
+                            self.flips[ob + pi] += 1;
+                            changed = true;
+                        }
+                    }
+                }
+            }
+            if changed {
+                return true;
+            }
+        }
+        self.switched.iter_mut().for_each(|x| *x = false);
         for (ci, &c) in entry.cons.iter().enumerate() {
             let lam = self.lambda[ci];
             match c {
-                Con::Gear(gi) => {
-                    let fwd = lam >= 0.0;
-                    if fwd != self.gear_fwd[gi] && self.flips[gi] < MAX_FLIPS && !last {
-                        self.gear_fwd[gi] = fwd;
-                        self.flips[gi] += 1;
-                        changed = true;
-                    }
-                }
                 Con::Friction(fi) => {
                     let f = t.frictions[fi];
                     let (kin, st) = inp.frictions[fi];
@@ -606,40 +657,19 @@ impl GraphSolver {
                             sgn(lam)
                         };
                         self.fmode[fi] = FMode::Slip(kin * dir);
+                        self.switched[fi] = true;
                         changed = true;
-                    } else if f.b.is_some() && f.efficiency != 1.0 && !last {
-                        let fwd = lam >= 0.0;
-                        if fwd != self.fric_fwd[fi] && self.flips[og + fi] < MAX_FLIPS {
-                            self.fric_fwd[fi] = fwd;
-                            self.flips[og + fi] += 1;
-                            changed = true;
-                        }
                     }
                 }
                 Con::Pin(k) => {
                     let g = inp.ground[k];
                     if lam.abs() > g * (1.0 + 1e-12) {
                         self.gmode[k] = GMode::Slide(g * sgn(lam));
+                        self.switched[nf + k] = true;
                         changed = true;
                     }
                 }
-                Con::Planet(pi) => {
-                    let p = t.planetaries[pi];
-                    let rel = 0.5
-                        * (self.speed[p.sun.0] - self.speed[p.carrier.0] + self.w_end[p.sun.0]
-                            - self.w_end[p.carrier.0]);
-                    let power = lam * rel;
-                    let fwd = power <= 0.0;
-                    if fwd != self.planet_fwd[pi]
-                        && power.abs() > 1e-9
-                        && self.flips[ob + pi] < MAX_FLIPS
-                        && !last
-                    {
-                        self.planet_fwd[pi] = fwd;
-                        self.flips[ob + pi] += 1;
-                        changed = true;
-                    }
-                }
+                Con::Gear(_) | Con::Planet(_) => {}
             }
         }
         if last {
@@ -649,7 +679,7 @@ impl GraphSolver {
             let f = &t.frictions[fi];
             if let FMode::Slip(tq) = self.fmode[fi] {
                 let end_slip = self.w_end[f.a.0] - f.b.map_or(0.0, |b| f.ratio * self.w_end[b.0]);
-                if end_slip * sgn(tq) <= 0.0 && !self.newly[fi] {
+                if end_slip * sgn(tq) <= 0.0 && !self.newly[fi] && !self.switched[fi] {
                     self.fmode[fi] = FMode::Locked;
                     self.newly[fi] = true;
                     changed = true;
@@ -659,7 +689,7 @@ impl GraphSolver {
         for k in 0..n {
             if let GMode::Slide(tq) = self.gmode[k] {
                 // Sliding friction opposes the motion: the motion's direction is −sign(tq).
-                if self.w_end[k] * sgn(tq) >= 0.0 {
+                if self.w_end[k] * sgn(tq) >= 0.0 && !self.switched[nf + k] {
                     self.gmode[k] = GMode::Pinned;
                     changed = true;
                 }

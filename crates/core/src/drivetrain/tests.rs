@@ -431,15 +431,7 @@ fn speeds_propagate_through_engaged_couplings() {
 }
 
 proptest! {
-    // A fixed seed: one random draw found a boundary case where the two solvers' lock decision
-    // differs (a clutch at its capacity within rounding, step 226 of j0 = 3.78, j1 = 0.02,
-    // j2 = 50, cap = 205.08, h = 0.01); it is recorded for study, and the 64 cases here stay
-    // the same from run to run.
-    #![proptest_config(ProptestConfig {
-        cases: 64,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(0x00d1_7e1a_b5ee_d001),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(ProptestConfig::with_cases(64))]
     /// The general solver and the chain fast path agree on random conventional chains: clutch
     /// capacities, gear engaged or not, efficiencies, ground friction and torques changing
     /// over 400 steps — same friction states, speeds within 1e-9, energy closing in both.
@@ -524,3 +516,37 @@ proptest! {
         prop_assert!(err.abs() <= 1e-6 * (1.0 + sum.abs()), "energy error {}", err);
     }
 }
+
+/// A pinned wheel that breaks away in the same step as the clutch that held the engine to it
+/// (a random draw of the cross-check below): the clutch breaks, the wheel unpins, and on the
+/// next solve the clutch re-sticks within its capacity. Judging the just-broken clutch again on
+/// the speeds of the solve that held it would leave it slipping against its own slip — a
+/// friction element that makes energy.
+#[test]
+fn an_element_that_just_broke_away_is_not_judged_on_the_solve_that_held_it() {
+    let (j0, j1, j2) = (3.780259213277985, 0.02, 50.0);
+    let (ratio, eff, cap) = (17.388749372440774, 0.85, 205.08311234682725);
+    let (t0, t2, g2) = (-284.9067725765615, -48.40603916845674, 2504.7470244388155);
+    let mut fast = Drivetrain::new(chain([j0, j1, j2]), false).unwrap();
+    let mut slow = Drivetrain::new(chain([j0, j1, j2]), true).unwrap();
+    for d in [&mut fast, &mut slow] {
+        d.set_speed(BodyId(0), 164.8057182376716);
+    }
+    for step in 0..400 {
+        for d in [&mut fast, &mut slow] {
+            d.inputs.torque = vec![if step % 150 < 100 { t0 } else { -0.2 * t0 }, 0.0, t2];
+            d.inputs.ground = vec![0.0, 0.0, if step > 200 { g2 } else { 0.3 * g2 }];
+            d.inputs.frictions[0] = (cap, cap);
+            d.inputs.gears[0] = GearInput { ratio, efficiency: eff, engaged: true };
+            d.step(0.01);
+            assert!(d.friction_out(0).1 >= -1e-9, "step {step}: friction loss {}", d.friction_out(0).1);
+        }
+        assert_eq!(fast.friction_state(0), slow.friction_state(0), "step {step}");
+        for k in 0..3 {
+            let (a, b) = (fast.speed(BodyId(k)), slow.speed(BodyId(k)));
+            assert!((a - b).abs() <= 1e-9 * (1.0 + a.abs()), "step {step} body {k}: {a} vs {b}");
+        }
+    }
+}
+
+
