@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use drivelab_fmu::package::{self, Export};
-use drivelab_io::{cycle_csv, embedded, vehicle_file};
+use drivelab_io::{cycle_csv, embedded, vehicle_file, vehicle_settings};
 
 use crate::Res;
 
@@ -19,6 +19,10 @@ pub struct FmuArgs {
     /// Embedded cycle name or a drivelab cycle CSV (time_s,speed_kmh[,grade_pct]).
     #[arg(long, default_value = "manhattan_bus")]
     pub cycle: String,
+    /// Change a value of the vehicle by its path in the vehicle file (PATH=VALUE, PATH*=FACTOR,
+    /// PATH+=OFFSET), as `drivelab run --set`. Repeatable.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub sets: Vec<String>,
     /// The FMU to write.
     #[arg(short, long, default_value = "drivelab.fmu")]
     pub out: PathBuf,
@@ -28,7 +32,7 @@ pub struct FmuArgs {
 }
 
 pub fn fmu(a: &FmuArgs) -> Res {
-    let params = vehicle_file::load_vehicle(&a.vehicle)?;
+    let (params, _) = vehicle_settings::load(&a.vehicle, &a.sets)?;
     let vehicle_toml = vehicle_file::to_toml(&params)?;
     let cycle_text = match embedded::cycle(&a.cycle) {
         Some(t) => t.to_string(),

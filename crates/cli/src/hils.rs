@@ -23,7 +23,7 @@ use argmin::solver::brent::BrentRoot;
 use drivelab_analysis::hils::{charge_balanced, engine_profile, fuel_at_zero_delta, speed_band};
 use drivelab_analysis::{summarize, Summary};
 use drivelab_core::units::RPM_TO_RADPS;
-use drivelab_io::{cycle_csv, results, vehicle_file};
+use drivelab_io::{cycle_csv, results, vehicle_settings};
 use drivelab_sim::simulation::Record;
 use drivelab_sim::{DriveCycle, RunConfig, RunResult, Simulation, VehicleParams};
 use serde_json::json;
@@ -35,6 +35,10 @@ pub struct HilsArgs {
     /// Hybrid vehicle: preset name or vehicle file.
     #[arg(long, default_value = "hybrid-truck")]
     pub vehicle: String,
+    /// Change a value of the vehicle by its path in the vehicle file (PATH=VALUE, PATH*=FACTOR,
+    /// PATH+=OFFSET), as `drivelab run --set`. Repeatable.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub sets: Vec<String>,
     /// Certification cycle: embedded name or CSV.
     #[arg(long, default_value = "hd_udds")]
     pub cycle: String,
@@ -139,7 +143,7 @@ const MIN_CYCLE_S: f64 = 300.0;
 const MIN_CYCLE_M: f64 = 1000.0;
 
 pub fn hils(a: &HilsArgs) -> Res {
-    let mut params = vehicle_file::load_vehicle(&a.vehicle)?;
+    let (mut params, _) = vehicle_settings::load(&a.vehicle, &a.sets)?;
     let Some(hy) = params.hybrid.clone() else {
         return Err(format!(
             "{}: the HILS procedure certifies hybrids; this vehicle has no [hybrid] controller, [electric_machine] and [battery]",

@@ -19,6 +19,7 @@ use drivelab_core::signal::Override;
 use drivelab_io::vecto::import::{import_job, ImportOptions};
 use drivelab_io::{
     cycle_csv, embedded, mission_csv, results, scenario_file, time_table, vehicle_file,
+    vehicle_settings,
 };
 use drivelab_scenarios::{
     coastdown, cruise, gradeability, scripted, stall, wot, Outcome, SCENARIOS,
@@ -105,6 +106,10 @@ enum Command {
         /// Preset name or vehicle file.
         #[arg(long, default_value = "city-bus")]
         vehicle: String,
+        /// Change a value of the vehicle by its path (PATH=VALUE, PATH*=FACTOR, PATH+=OFFSET),
+        /// as `drivelab run --set`. Repeatable.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        sets: Vec<String>,
         /// Another normalised engine cycle (time_s,speed_norm_pct,torque_norm_pct) [default: WHTC].
         #[arg(long)]
         cycle: Option<PathBuf>,
@@ -262,6 +267,11 @@ struct RunArgs {
     /// mission's reference payload).
     #[arg(long)]
     payload_kg: Option<f64>,
+    /// Change a value of the vehicle by its path in the vehicle file: PATH=VALUE,
+    /// PATH*=FACTOR or PATH+=OFFSET (chassis.cda_m2=4.95, gearbox.ratios[0]=6.7,
+    /// engine.full_load.torque_nm[*]*=0.95). Repeatable; validated as the file is.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    sets: Vec<String>,
     /// Hold a signal: NAME=VALUE or NAME=FILE.csv (columns time_s,value). Repeatable.
     #[arg(long = "override", value_name = "NAME=VALUE|FILE")]
     overrides: Vec<String>,
@@ -303,6 +313,7 @@ impl Default for RunArgs {
             record: None,
             record_hz: 10.0,
             payload_kg: None,
+            sets: vec![],
             overrides: vec![],
             faults: vec![],
             without_hybrid: false,
@@ -346,10 +357,11 @@ fn main() -> ExitCode {
         } => verify::verify(&reference, &run, thresholds.as_ref(), idle_rpm),
         Command::Whtc {
             vehicle,
+            sets,
             cycle,
             seed_formula,
             out,
-        } => whtc::whtc(&vehicle, cycle.as_ref(), seed_formula, out),
+        } => whtc::whtc(&vehicle, &sets, cycle.as_ref(), seed_formula, out),
         Command::List { what, vehicle } => list(what, &vehicle),
         Command::Compare { runs } => compare(&runs),
         Command::Report { runs, out } => report(&runs, out),
@@ -732,14 +744,34 @@ pub(crate) fn execute(
     };
     let vehicle_name = prepared
         .as_ref()
-        .map(|(p, _)| p.name.clone())
+        .map(|(p, _, _)| p.name.clone())
         .unwrap_or_else(|_| a.vehicle.clone());
-    // The folder: the names made safe (a vehicle file's `name` could be a path).
-    let folder = format!(
-        "{}-{}",
-        results::folder_name(&vehicle_name),
-        results::folder_name(&label)
-    );
+    // What `--set` and `--payload-kg` changed tells variants of one vehicle apart: in the
+    // catalog's listing and in the default folder.
+    let variant = prepared
+        .as_ref()
+        .map(|(_, _, ch)| vehicle_settings::label(ch))
+        .unwrap_or_default();
+    let (listed, folder) = if variant.is_empty() {
+        (
+            vehicle_name.clone(),
+            format!(
+                "{}-{}",
+                results::folder_name(&vehicle_name),
+                results::folder_name(&label)
+            ),
+        )
+    } else {
+        (
+            format!("{vehicle_name} ({variant})"),
+            format!(
+                "{}-{}-{}",
+                results::folder_name(&vehicle_name),
+                results::folder_name(&label),
+                results::folder_name(&variant_folder(&variant))
+            ),
+        )
+    };
     let settings = run_settings(a);
     let row = match catalog_id {
         Some(id) => run_row::RunRow::existing(&a.workspace, id),
@@ -747,7 +779,7 @@ pub(crate) fn execute(
             &a.workspace,
             &drivelab_io::catalog::NewRun {
                 source: if source == Source::Ui { "ui" } else { "cli" },
-                vehicle: &vehicle_name,
+                vehicle: &listed,
                 scenario: &a.scenario,
                 cycle: if a.scenario == "drive-cycle" {
                     &label
@@ -755,7 +787,13 @@ pub(crate) fn execute(
                     ""
                 },
                 settings: &settings,
-                dir: &a.out.clone().unwrap_or_else(|| a.workspace.join(&folder)),
+                // A run that cannot start (a bad vehicle, `--set` or flag) writes no folder:
+                // it is listed without one and replaces no earlier run's row.
+                dir: &if prepared.is_ok() {
+                    a.out.clone().unwrap_or_else(|| a.workspace.join(&folder))
+                } else {
+                    PathBuf::new()
+                },
             },
         ),
     };
@@ -767,8 +805,11 @@ pub(crate) fn execute(
             .join("runs")
             .join(format!("{}-{folder}", row.id().unwrap_or_default())),
     };
-    row.set_dir(&out);
-    let result = prepared.and_then(|(params, cfg)| finish_run(a, &params, &cfg, &out, watch));
+    if prepared.is_ok() {
+        row.set_dir(&out);
+    }
+    let result = prepared
+        .and_then(|(params, cfg, changes)| finish_run(a, &params, &cfg, &changes, &out, watch));
     match &result {
         Ok(e) => row.done(&headline(&e.json)),
         Err(e) if e.is::<Cancelled>() => row.cancelled(),
@@ -784,15 +825,30 @@ fn run_settings(a: &RunArgs) -> serde_json::Value {
         "speed_kmh": a.speed_kmh, "grade_pct": a.grade_pct, "from_kmh": a.from_kmh,
         "to_kmh": a.to_kmh, "duration_s": a.duration_s, "step_ms": a.step_ms,
         "record": a.record, "record_hz": a.record_hz, "payload_kg": a.payload_kg,
-        "overrides": a.overrides, "faults": a.faults, "without_hybrid": a.without_hybrid,
+        "set": a.sets, "overrides": a.overrides, "faults": a.faults, "without_hybrid": a.without_hybrid,
     })
 }
 
-type Prepared = Result<(VehicleParams, RunConfig), Box<dyn std::error::Error>>;
+/// A variant's label as a folder-name part: short labels as they are, long ones cut and
+/// told apart by a hash of the whole label (FNV-1a: stable across builds and platforms).
+fn variant_folder(label: &str) -> String {
+    if label.chars().count() <= 48 {
+        return label.to_string();
+    }
+    let hash = label.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    let head: String = label.chars().take(40).collect();
+    format!("{head}-{:08x}", hash as u32)
+}
 
-/// The vehicle and the run configuration of `a`.
+type Prepared =
+    Result<(VehicleParams, RunConfig, Vec<vehicle_settings::Change>), Box<dyn std::error::Error>>;
+
+/// The vehicle and the run configuration of `a`, and what `--set` and `--payload-kg` changed.
 fn prepare(a: &RunArgs) -> Prepared {
-    let mut params = load_vehicle(&a.vehicle, a.mission.as_deref(), a.payload_kg)?;
+    let (mut params, changes) =
+        load_vehicle(&a.vehicle, a.mission.as_deref(), a.payload_kg, &a.sets)?;
     if a.without_hybrid {
         params = params.without_hybrid();
     }
@@ -811,13 +867,14 @@ fn prepare(a: &RunArgs) -> Prepared {
     };
     drivelab_sim::faults::apply_texts(&a.faults, &mut params, &mut cfg)?;
     params.validate()?;
-    Ok((params, cfg))
+    Ok((params, cfg, changes))
 }
 
 fn finish_run(
     a: &RunArgs,
     params: &VehicleParams,
     cfg: &RunConfig,
+    changes: &[vehicle_settings::Change],
     out: &std::path::Path,
     watch: Watch,
 ) -> Result<Executed, Box<dyn std::error::Error>> {
@@ -851,6 +908,7 @@ fn finish_run(
     }
     let mut json = serde_json::to_value(&summary)?;
     json["scenario"] = serde_json::Value::String(a.scenario.clone());
+    json["settings"] = serde_json::to_value(changes)?;
     if let Some(o) = &outcome {
         json[o.name] = o.section.clone();
         for (name, section) in &o.also {
@@ -1269,7 +1327,7 @@ fn list(what: ListWhat, vehicle: &str) -> Res {
             .for_each(|(n, d, _)| println!("{n:<20} {d}")),
         ListWhat::Scenarios => SCENARIOS.iter().for_each(|(n, d)| println!("{n:<20} {d}")),
         ListWhat::Signals => {
-            let params = load_vehicle(vehicle, None, None)?;
+            let params = load_vehicle(vehicle, None, None, &[])?.0;
             let v = Vehicle::build(&params)?;
             for s in v.registry.specs() {
                 println!(
@@ -1285,36 +1343,54 @@ fn list(what: ListWhat, vehicle: &str) -> Res {
     Ok(())
 }
 
-/// A preset, vehicle file or VECTO job, with the payload set if one is given.
+/// A preset, vehicle file or VECTO job, with the payload and the `--set` values applied, and
+/// what they changed against the vehicle as loaded.
 fn load_vehicle(
     vehicle: &str,
     mission: Option<&str>,
     payload_kg: Option<f64>,
-) -> Result<VehicleParams, Box<dyn std::error::Error>> {
+    sets: &[String],
+) -> Result<(VehicleParams, Vec<vehicle_settings::Change>), Box<dyn std::error::Error>> {
     if let Some(p) = payload_kg {
         if !(p.is_finite() && p >= 0.0) {
             return Err(format!("--payload-kg {p}: expected a mass ≥ 0 kg").into());
         }
     }
+    let settings = sets
+        .iter()
+        .map(|s| vehicle_settings::parse_setting(s))
+        .collect::<Result<Vec<_>, _>>()?;
     let path = std::path::Path::new(vehicle);
-    if path.extension().and_then(|e| e.to_str()) == Some("vecto") {
-        let opt = ImportOptions {
-            // Only an embedded mission name says which VECTO mission the loading is for.
-            mission: mission
-                .map(|m| m.to_ascii_lowercase())
-                .filter(|m| embedded::MISSIONS.iter().any(|e| e.0 == m)),
-            payload_kg,
-            name: None,
+    let (base, loaded) = if path.extension().and_then(|e| e.to_str()) == Some("vecto") {
+        let import = |payload_kg| {
+            let opt = ImportOptions {
+                // Only an embedded mission name says which VECTO mission the loading is for.
+                mission: mission
+                    .map(|m| m.to_ascii_lowercase())
+                    .filter(|m| embedded::MISSIONS.iter().any(|e| e.0 == m)),
+                payload_kg,
+                name: None,
+            };
+            import_job(path, &opt).map(|imp| imp.params)
         };
-        let imp = import_job(path, &opt)?;
-        return Ok(imp.params);
-    }
-    let mut p = vehicle_file::load_vehicle(vehicle)?;
-    if let Some(kg) = payload_kg {
-        p.chassis.payload_kg = kg;
-        p.validate()?;
-    }
-    Ok(p)
+        let loaded = import(payload_kg)?;
+        let base = match payload_kg {
+            Some(_) => import(None)?,
+            None => loaded.clone(),
+        };
+        (base, loaded)
+    } else {
+        let base = vehicle_file::load_vehicle(vehicle)?;
+        let mut p = base.clone();
+        if let Some(kg) = payload_kg {
+            p.chassis.payload_kg = kg;
+            p.validate()?;
+        }
+        (base, p)
+    };
+    let p = vehicle_settings::apply(&loaded, &settings)?;
+    let changes = vehicle_settings::changes(&base, &p);
+    Ok((p, changes))
 }
 
 fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions) -> Res {
@@ -1342,7 +1418,7 @@ fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions
 }
 
 fn check(vehicle: &str) -> Res {
-    let p = load_vehicle(vehicle, None, None)?;
+    let p = load_vehicle(vehicle, None, None, &[])?.0;
     let ratios = p.gear_ratios()?;
     println!(
         "{vehicle}: ok — {} ({} gears, {:.0} kg); gear ratios {}",

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use drivelab_analysis::summarize;
-use drivelab_io::{cycle_csv, vehicle_file};
+use drivelab_io::{cycle_csv, vehicle_settings};
 use drivelab_rt::interface::Interface;
 use drivelab_rt::link::Link;
 use drivelab_sim::{RunConfig, Simulation};
@@ -24,6 +24,10 @@ pub struct RealtimeArgs {
     /// Preset name or vehicle file.
     #[arg(long, default_value = "city-bus")]
     pub vehicle: String,
+    /// Change a value of the vehicle by its path in the vehicle file (PATH=VALUE, PATH*=FACTOR,
+    /// PATH+=OFFSET), as `drivelab run --set`. Repeatable.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub sets: Vec<String>,
     /// Embedded cycle name or CSV.
     #[arg(long, default_value = "manhattan_bus")]
     pub cycle: String,
@@ -66,7 +70,7 @@ pub struct RealtimeArgs {
 }
 
 pub fn realtime(a: &RealtimeArgs) -> Res {
-    let params = vehicle_file::load_vehicle(&a.vehicle)?;
+    let (params, _) = vehicle_settings::load(&a.vehicle, &a.sets)?;
     let cycle = cycle_csv::load_cycle(&a.cycle)?;
     if let Some(d) = a.duration_s {
         if !(d.is_finite() && d > 0.0) {

@@ -6,18 +6,19 @@ use std::path::PathBuf;
 
 use drivelab_analysis::whtc::{characteristic_speeds, denormalise, Formula};
 use drivelab_core::trace::Trace;
-use drivelab_io::{engine_cycle_csv, results, vehicle_file};
+use drivelab_io::{engine_cycle_csv, results};
 use serde_json::json;
 
 use crate::Res;
 
 pub fn whtc(
     vehicle: &str,
+    sets: &[String],
     cycle: Option<&PathBuf>,
     seed_formula: bool,
     out: Option<PathBuf>,
 ) -> Res {
-    let p = vehicle_file::load_vehicle(vehicle)?;
+    let (p, _) = drivelab_io::vehicle_settings::load(vehicle, sets)?;
     let (name, text) = match cycle {
         None => ("whtc".to_string(), engine_cycle_csv::WHTC.to_string()),
         Some(f) => (

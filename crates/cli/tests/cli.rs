@@ -271,6 +271,70 @@ fn an_override_changes_the_physics() {
     assert!(h["energy_kwh"]["grade"].as_f64().unwrap() > 0.0);
 }
 
+/// `--set` as a user studies a variant: a 10 % lower CdA lowers the air-drag energy by 10 %
+/// (the speed trace is the cycle's), summary.json records what changed, and the variant gets
+/// its own default folder and catalog label beside the base run.
+#[test]
+fn set_changes_a_value_records_it_and_keeps_the_base_run() {
+    let ws = tempfile::tempdir().unwrap();
+    let w = ws.path().to_str().unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--quiet",
+            "--workspace",
+            w,
+            "--cycle",
+            "manhattan_bus",
+        ];
+        args.extend_from_slice(extra);
+        drivelab().args(&args).output().unwrap()
+    };
+    assert!(run(&[]).status.success());
+    assert!(run(&["--set", "chassis.cda_m2=5.04"]).status.success());
+    // A typo is refused with the closest key and does not unlist the base run.
+    let bad = run(&["--set", "chassis.cda=5.04"]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("--set chassis.cda=5.04") && err.contains("did you mean `cda_m2`"),
+        "{err}"
+    );
+    let read = |d: &str| -> serde_json::Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(ws.path().join(d).join("summary.json")).unwrap(),
+        )
+        .unwrap()
+    };
+    let base = read("city-bus-manhattan_bus");
+    let var = read("city-bus-manhattan_bus-cda_m2_5.04");
+    assert_eq!(base["settings"], serde_json::json!([]));
+    assert_eq!(
+        var["settings"],
+        serde_json::json!([{ "path": "chassis.cda_m2", "base": 5.6, "value": 5.04 }])
+    );
+    let ratio =
+        var["energy_kwh"]["aero"].as_f64().unwrap() / base["energy_kwh"]["aero"].as_f64().unwrap();
+    assert!((ratio - 0.9).abs() <= 0.005, "aero energy ratio {ratio}");
+    let listed = drivelab_io::catalog::Catalog::open(ws.path())
+        .unwrap()
+        .list()
+        .unwrap();
+    let mut names: Vec<(String, String)> = listed
+        .iter()
+        .map(|r| (r.vehicle.clone(), r.status.clone()))
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            ("city-bus".to_string(), "done".to_string()),
+            ("city-bus".to_string(), "failed".to_string()),
+            ("city-bus (cda_m2=5.04)".to_string(), "done".to_string()),
+        ]
+    );
+}
+
 #[test]
 fn scenarios_write_their_sections() {
     let dir = tempfile::tempdir().unwrap();

@@ -229,12 +229,13 @@ impl Catalog {
     }
 
     /// Registers a run as `running` by this process; returns its id. A CLI run replaces the
-    /// rows of earlier runs that wrote the same folder (their files are being overwritten).
+    /// rows of earlier runs that wrote the same folder (their files are being overwritten); a
+    /// run without a folder (one that could not start) replaces nothing.
     pub fn start(&self, r: &NewRun) -> Result<i64, String> {
         let dir = r.dir.display().to_string();
         let settings = r.settings.to_string();
         self.write(|tx| {
-            if r.source == "cli" {
+            if r.source == "cli" && !dir.is_empty() {
                 tx.execute(
                     "DELETE FROM runs WHERE dir = ?1 AND status != 'running'",
                     [&dir],

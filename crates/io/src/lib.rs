@@ -20,5 +20,6 @@ pub mod time_table;
 pub mod trace_parquet;
 pub mod vecto;
 pub mod vehicle_file;
+pub mod vehicle_settings;
 
 pub use error::IoError;

@@ -380,6 +380,9 @@ struct RunSettings {
     step_ms: Option<f64>,
     record_hz: Option<f64>,
     payload_kg: Option<f64>,
+    /// `PATH=VALUE` changes of the vehicle, as `drivelab run --set`.
+    #[serde(default)]
+    set: Vec<String>,
 }
 
 fn check(field: &str, v: Option<f64>, lo: f64, hi: f64, unit: &str) -> Result<(), ApiError> {
@@ -484,6 +487,23 @@ async fn start_run(State(s): S, body: Bytes) -> ApiResult {
     }
     let id = blocking(move || {
         let (_, vehicle_arg) = vehicles::resolve(&s.workspace, &r.vehicle)?;
+        // Settings are checked before the run is listed: a bad path or value is the
+        // request's error, with the reader's message.
+        let mut listed = r.vehicle.clone();
+        if !r.settings.set.is_empty() && !vehicle_arg.ends_with(".vecto") {
+            let (_, changes) = drivelab_io::vehicle_settings::load(&vehicle_arg, &r.settings.set)
+                .map_err(|e| {
+                ApiError::field(
+                    StatusCode::UNPROCESSABLE_ENTITY,
+                    "settings.set",
+                    e.to_string(),
+                )
+            })?;
+            let variant = drivelab_io::vehicle_settings::label(&changes);
+            if !variant.is_empty() {
+                listed = format!("{} ({variant})", r.vehicle);
+            }
+        }
         let mut a = crate::RunArgs {
             vehicle: vehicle_arg,
             scenario: r.scenario.clone(),
@@ -513,6 +533,7 @@ async fn start_run(State(s): S, body: Bytes) -> ApiResult {
         a.from_kmh = st.from_kmh;
         a.duration_s = st.duration_s;
         a.payload_kg = st.payload_kg;
+        a.sets = st.set.clone();
         let label = match (&a.mission, a.scenario.as_str()) {
             (Some(m), "drive-cycle") => m.clone(),
             (None, "drive-cycle") => a.cycle.clone(),
@@ -522,7 +543,7 @@ async fn start_run(State(s): S, body: Bytes) -> ApiResult {
             .catalog
             .start(&drivelab_io::catalog::NewRun {
                 source: "ui",
-                vehicle: &r.vehicle,
+                vehicle: &listed,
                 scenario: &a.scenario,
                 cycle: &label,
                 settings: &json!({
@@ -530,7 +551,7 @@ async fn start_run(State(s): S, body: Bytes) -> ApiResult {
                     "mission": a.mission, "speed": r.speed, "speed_kmh": a.speed_kmh,
                     "grade_pct": a.grade_pct, "from_kmh": a.from_kmh, "to_kmh": a.to_kmh,
                     "duration_s": a.duration_s, "step_ms": a.step_ms, "record_hz": a.record_hz,
-                    "payload_kg": a.payload_kg,
+                    "payload_kg": a.payload_kg, "set": a.sets,
                 }),
                 dir: &s.workspace.join("runs"),
             })

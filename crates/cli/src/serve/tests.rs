@@ -99,6 +99,24 @@ async fn bad_requests_get_a_4xx_naming_the_problem_and_the_server_keeps_serving(
     )
     .await;
     assert_eq!(s, StatusCode::NOT_FOUND);
+    // A `--set` path that names nothing: the reader's message with the closest key, before
+    // any run is listed.
+    let (s, v) = call(
+        &app,
+        "POST",
+        "/api/runs",
+        "{\"vehicle\": \"city-bus\", \"settings\": {\"set\": [\"chassis.cda=5\"]}}",
+    )
+    .await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
+    assert_eq!(v["field"], "settings.set", "{v}");
+    assert!(
+        v["error"]
+            .as_str()
+            .unwrap()
+            .contains("did you mean `cda_m2`"),
+        "{v}"
+    );
     let (s, _) = call(&app, "GET", "/api/runs/999", "").await;
     assert_eq!(s, StatusCode::NOT_FOUND);
     let (s, _) = call(&app, "GET", "/api/runs/abc", "").await;

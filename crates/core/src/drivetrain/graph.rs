@@ -612,8 +612,7 @@ impl GraphSolver {
                     Con::Planet(pi) => {
                         let p = t.planetaries[pi];
                         let rel = 0.5
-                            * (self.speed[p.sun.0] - self.speed[p.carrier.0]
-                                + self.w_end[p.sun.0]
+                            * (self.speed[p.sun.0] - self.speed[p.carrier.0] + self.w_end[p.sun.0]
                                 - self.w_end[p.carrier.0]);
                         let power = lam * rel;
                         let fwd = power <= 0.0;
@@ -632,7 +631,7 @@ impl GraphSolver {
                 return true;
             }
         }
-        self.switched.iter_mut().for_each(|x| *x = false);
+        // `switched` is all false here (cleared below after any switch).
         for (ci, &c) in entry.cons.iter().enumerate() {
             let lam = self.lambda[ci];
             match c {
@@ -672,7 +671,11 @@ impl GraphSolver {
                 Con::Gear(_) | Con::Planet(_) => {}
             }
         }
+        let any_switched = changed;
         if last {
+            if any_switched {
+                self.switched.iter_mut().for_each(|x| *x = false);
+            }
             return changed;
         }
         for &fi in &self.active {
@@ -720,6 +723,9 @@ impl GraphSolver {
                 self.flips[op + si] += 1;
                 changed = true;
             }
+        }
+        if any_switched {
+            self.switched.iter_mut().for_each(|x| *x = false);
         }
         changed
     }

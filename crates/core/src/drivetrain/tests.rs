@@ -537,16 +537,29 @@ fn an_element_that_just_broke_away_is_not_judged_on_the_solve_that_held_it() {
             d.inputs.torque = vec![if step % 150 < 100 { t0 } else { -0.2 * t0 }, 0.0, t2];
             d.inputs.ground = vec![0.0, 0.0, if step > 200 { g2 } else { 0.3 * g2 }];
             d.inputs.frictions[0] = (cap, cap);
-            d.inputs.gears[0] = GearInput { ratio, efficiency: eff, engaged: true };
+            d.inputs.gears[0] = GearInput {
+                ratio,
+                efficiency: eff,
+                engaged: true,
+            };
             d.step(0.01);
-            assert!(d.friction_out(0).1 >= -1e-9, "step {step}: friction loss {}", d.friction_out(0).1);
+            assert!(
+                d.friction_out(0).1 >= -1e-9,
+                "step {step}: friction loss {}",
+                d.friction_out(0).1
+            );
         }
-        assert_eq!(fast.friction_state(0), slow.friction_state(0), "step {step}");
+        assert_eq!(
+            fast.friction_state(0),
+            slow.friction_state(0),
+            "step {step}"
+        );
         for k in 0..3 {
             let (a, b) = (fast.speed(BodyId(k)), slow.speed(BodyId(k)));
-            assert!((a - b).abs() <= 1e-9 * (1.0 + a.abs()), "step {step} body {k}: {a} vs {b}");
+            assert!(
+                (a - b).abs() <= 1e-9 * (1.0 + a.abs()),
+                "step {step} body {k}: {a} vs {b}"
+            );
         }
     }
 }
-
-

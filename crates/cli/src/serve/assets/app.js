@@ -256,13 +256,15 @@ async function pageRun() {
   main().innerHTML = `<h1>Run</h1><div class="card">
     <div class="row"><label>Vehicle <select id="rveh">${vehicles.map((v) => `<option ${v.name === state.vehicle ? "selected" : ""}>${esc(v.name)}</option>`).join("")}</select></label>
       <span>Scenario: <b id="rscen">${esc(what)}</b> (<a href="#/scenarios">change</a>)</span>
+      <label title="vehicle values by their path in the vehicle file, as drivelab run --set: PATH=VALUE, PATH*=FACTOR or PATH+=OFFSET, separated by ;">Settings <input id="rset" size="36" placeholder="chassis.cda_m2=5.04; chassis.payload_kg=2000" value="${esc(state.set || "")}"></label>
       <label>Speed <select id="rspeed">${["x10", "x100", "x1000", "max"].map((s) => `<option ${s === (state.speed || "x100") ? "selected" : ""}>${s}</option>`).join("")}</select></label>
       <button id="start">Start</button><button class="secondary" id="cancel" disabled>Cancel</button></div>
     ${progressRow()}</div>${livePlots()}`;
   $("#start").onclick = async () => {
-    state.vehicle = $("#rveh").value; state.speed = $("#rspeed").value; save();
+    state.vehicle = $("#rveh").value; state.speed = $("#rspeed").value; state.set = $("#rset").value; save();
+    const set = state.set.split(/[;\n]/).map((x) => x.trim()).filter(Boolean);
     try {
-      const r = await api("/api/runs", { method: "POST", body: JSON.stringify({ vehicle: state.vehicle, scenario: sc.scenario, cycle: sc.cycle || undefined, mission: sc.mission || undefined, speed: state.speed, settings: sc.settings || {} }) });
+      const r = await api("/api/runs", { method: "POST", body: JSON.stringify({ vehicle: state.vehicle, scenario: sc.scenario, cycle: sc.cycle || undefined, mission: sc.mission || undefined, speed: state.speed, settings: { ...(sc.settings || {}), set } }) });
       watchRun(r.id);
     } catch (e) { $("#rstatus").textContent = e.message; $("#rstatus").className = "err"; }
   };
