@@ -61,6 +61,47 @@ fn presets_are_the_imports_of_their_sources() {
     }
 }
 
+/// Declaration-mode jobs (`CdOfVdecl`) get VECTO's cross-wind correction with the segment
+/// table's parameter set; the effective CdA at 60 km/h is above the declared one by what
+/// VECTO's curve gives (tractor-semitrailer about +19 %, rigid solo about +13 %).
+#[test]
+fn declaration_jobs_get_the_cross_wind_correction_of_their_segment() {
+    for (dir, job, mission, set, lo, hi) in [
+        (
+            "40t Long Haul Truck",
+            "40t_Long_Haul_Truck.vecto",
+            "long_haul",
+            "TractorSemitrailer",
+            1.15,
+            1.25,
+        ),
+        (
+            "12t Delivery Truck",
+            "12t Delivery Truck.vecto",
+            "urban_delivery",
+            "RigidSolo",
+            1.10,
+            1.16,
+        ),
+    ] {
+        let imp = import_job(&generic(dir).join(job), &opts(mission, "t")).unwrap();
+        let cw = imp
+            .params
+            .chassis
+            .cross_wind
+            .clone()
+            .expect("a cross-wind correction");
+        assert_eq!(cw.parameter_set, set);
+        let chassis = imp.params.chassis.build().unwrap();
+        let k = chassis.cda_factor.as_ref().unwrap().eval(60.0 / 3.6);
+        assert!(k > lo && k < hi, "{dir}: factor {k} at 60 km/h");
+        assert!(imp
+            .notes
+            .iter()
+            .any(|n| n.contains("cross-wind correction, parameter set")));
+    }
+}
+
 /// Declaration-mode loading: 40 t long haul = 7100 kg tractor + 7500 kg trailer + 19 300 kg
 /// reference payload (VECTO's segment table, class 5); a payload given replaces it.
 #[test]

@@ -13,7 +13,9 @@
 //!
 //! The mass is `mass_kg + payload_kg` (the vehicle as it drives: curb mass with body or trailer,
 //! plus the load), so a run can change the payload alone. An optional factor over speed scales
-//! CdA (cross-wind correction as VECTO's `.vcdv` gives it: `CdA(v) = CdA·k(v)`).
+//! CdA (cross-wind correction as VECTO's `.vcdv` gives it: `CdA(v) = CdA·k(v)`), or VECTO's
+//! declaration cross-wind correction forms that factor from a parameter set and the vehicle's
+//! height ([`crate::cross_wind`]).
 
 use drivelab_core::component::{Component, GroundId, Role, ShaftId, TorqueId};
 use drivelab_core::plant::{write_block, After, Attach, Connect, Forward, Publish, Setup, Writer};
@@ -23,6 +25,7 @@ use drivelab_core::units::{MetersPerSecond, Newtons, KMH_TO_MPS};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
+use crate::cross_wind::CrossWindParams;
 use crate::params::{check_min, check_range};
 
 /// Chassis parameters as written in a vehicle file.
@@ -39,6 +42,9 @@ pub struct ChassisParams {
     /// Factor on CdA over vehicle speed (cross-wind correction); none: 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cda_speed_factor: Option<CdaSpeedFactor>,
+    /// VECTO's declaration cross-wind correction ([`crate::cross_wind`]), instead of a factor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cross_wind: Option<CrossWindParams>,
     /// Air density, kg/m³.
     #[serde(default = "rho")]
     pub air_density_kg_per_m3: f64,
@@ -87,30 +93,60 @@ impl ChassisParams {
         check_min("chassis.mass_kg", self.mass_kg, 0.0, false)?;
         check_min("chassis.payload_kg", self.payload_kg, 0.0, true)?;
         check_min("chassis.cda_m2", self.cda_m2, 0.0, true)?;
-        let cda_factor = match &self.cda_speed_factor {
-            Some(c) => {
-                for (i, k) in c.factor.iter().enumerate() {
-                    check_min(
-                        &format!("chassis.cda_speed_factor.factor[{i}]"),
-                        *k,
-                        0.0,
-                        true,
-                    )?;
+        let cda_factor =
+            match (&self.cda_speed_factor, &self.cross_wind) {
+                (Some(_), Some(_)) => return Err(CoreError::param(
+                    "chassis.cross_wind",
+                    "given with chassis.cda_speed_factor",
+                    "one cross-wind correction: the factor curve or VECTO's declaration correction",
+                )),
+                (None, Some(w)) => {
+                    let (speed_kmh, cda) = w.curve(self.cda_m2)?;
+                    let factor = cda
+                        .iter()
+                        .map(|c| {
+                            if self.cda_m2 > 0.0 {
+                                c / self.cda_m2
+                            } else {
+                                1.0
+                            }
+                        })
+                        .collect();
+                    Some(
+                        Table1D::named(
+                            "chassis.cross_wind",
+                            "speed_kmh",
+                            speed_kmh,
+                            "factor",
+                            factor,
+                            Extrapolation::Clamp,
+                        )?
+                        .scale_axis(KMH_TO_MPS),
+                    )
                 }
-                Some(
-                    Table1D::named(
-                        "chassis.cda_speed_factor",
-                        "speed_kmh",
-                        c.speed_kmh.clone(),
-                        "factor",
-                        c.factor.clone(),
-                        Extrapolation::Clamp,
-                    )?
-                    .scale_axis(KMH_TO_MPS),
-                )
-            }
-            None => None,
-        };
+                (None, None) => None,
+                (Some(c), None) => {
+                    for (i, k) in c.factor.iter().enumerate() {
+                        check_min(
+                            &format!("chassis.cda_speed_factor.factor[{i}]"),
+                            *k,
+                            0.0,
+                            true,
+                        )?;
+                    }
+                    Some(
+                        Table1D::named(
+                            "chassis.cda_speed_factor",
+                            "speed_kmh",
+                            c.speed_kmh.clone(),
+                            "factor",
+                            c.factor.clone(),
+                            Extrapolation::Clamp,
+                        )?
+                        .scale_axis(KMH_TO_MPS),
+                    )
+                }
+            };
         check_min(
             "chassis.air_density_kg_per_m3",
             self.air_density_kg_per_m3,
@@ -352,6 +388,7 @@ mod tests {
             payload_kg: 1000.0,
             cda_m2: 5.6,
             cda_speed_factor: None,
+            cross_wind: None,
             air_density_kg_per_m3: 1.2,
             rolling_coeff: 0.005,
             rolling_speed_coeff_s_per_m: 0.0,
@@ -366,6 +403,40 @@ mod tests {
         assert!((c.rolling_force(MetersPerSecond(3.0), 0.0).0 - 687.4).abs() < 1e-9);
     }
 
+    /// VECTO's declaration correction forms the factor from the effective CdA; it and a factor
+    /// curve together are refused, naming both.
+    #[test]
+    fn cross_wind_forms_the_factor_and_excludes_a_second_correction() {
+        let mut c = ChassisParams {
+            mass_kg: 10000.0,
+            payload_kg: 0.0,
+            cda_m2: 6.46,
+            cda_speed_factor: None,
+            cross_wind: Some(crate::cross_wind::CrossWindParams {
+                parameter_set: "TractorSemitrailer".into(),
+                height_m: Some(4.0),
+            }),
+            air_density_kg_per_m3: 1.2,
+            rolling_coeff: 0.005,
+            rolling_speed_coeff_s_per_m: 0.0,
+            gravity_mps2: 9.81,
+        };
+        let k = c.build().unwrap().cda_factor.unwrap();
+        // VECTO's test point: 7.71712257 m² at 60 km/h (and below), 6.83867361 m² at 130 km/h.
+        for (kmh, cda) in [(30.0, 7.71712257), (60.0, 7.71712257), (130.0, 6.83867361)] {
+            assert!((k.eval(kmh / 3.6) * 6.46 - cda).abs() < 1e-6, "{kmh} km/h");
+        }
+        c.cda_speed_factor = Some(CdaSpeedFactor {
+            speed_kmh: vec![0.0, 100.0],
+            factor: vec![1.0, 1.0],
+        });
+        let e = c.build().unwrap_err().to_string();
+        assert!(
+            e.contains("chassis.cross_wind") && e.contains("cda_speed_factor"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn cda_factor_scales_drag_with_speed() {
         let c = ChassisParams {
@@ -376,6 +447,7 @@ mod tests {
                 speed_kmh: vec![0.0, 36.0, 72.0],
                 factor: vec![1.2, 1.2, 1.0],
             }),
+            cross_wind: None,
             air_density_kg_per_m3: 1.2,
             rolling_coeff: 0.005,
             rolling_speed_coeff_s_per_m: 0.0,

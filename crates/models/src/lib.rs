@@ -17,6 +17,7 @@ pub mod battery;
 pub mod brakes;
 pub mod chassis;
 pub mod clutch;
+pub mod cross_wind;
 pub mod drive_shaft;
 pub mod electric_machine;
 pub mod engine;

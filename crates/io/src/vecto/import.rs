@@ -58,6 +58,7 @@ use drivelab_models::auxiliaries::AuxiliariesParams;
 use drivelab_models::brakes::BrakesParams;
 use drivelab_models::chassis::ChassisParams;
 use drivelab_models::clutch::ClutchParams;
+use drivelab_models::cross_wind::CrossWindParams;
 use drivelab_models::engine::{EngineParams, ThermalParams, TorqueBuildUpParams};
 use drivelab_models::final_drive::FinalDriveParams;
 use drivelab_models::gearbox::GearboxParams;
@@ -103,6 +104,8 @@ pub struct Imported {
 const G: f64 = 9.81;
 /// VECTO's air density, kg/m³.
 const AIR_DENSITY: f64 = 1.188;
+/// Vehicle height assumed by the cross-wind correction of an imported job, m.
+const CROSS_WIND_HEIGHT_M: f64 = 4.0;
 /// Exponent of VECTO's load-dependent rolling resistance.
 const RRC_BETA: f64 = 0.9;
 
@@ -475,13 +478,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             }
             None => None,
         },
-        "CdOfVdecl" => {
-            notes.push(
-                "CdA: VECTO's declaration cross-wind correction is not applied (CdA constant)"
-                    .into(),
-            );
-            None
-        }
+        "CdOfVdecl" => None,
         "" | "Off" | "CdofV" => None,
         other => {
             notes.push(format!(
@@ -489,6 +486,40 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             ));
             None
         }
+    };
+    // VECTO's declaration cross-wind correction: the parameter set from the segment table
+    // for the mission; the height is drivelab's assumption (the bundled VECTO 3.0.1 table has
+    // no height column).
+    let cross_wind = if veh.cd_corr_mode == "CdOfVdecl" {
+        let set = segment::lookup(&veh.veh_cat, &veh.axle_config.kind, veh.mass_max)
+            .ok()
+            .and_then(|seg| {
+                let m = mission
+                    .clone()
+                    .or_else(|| seg.missions.first().cloned())
+                    .unwrap_or_default();
+                seg.cross_wind_set(&m)
+            });
+        match set {
+            Some(set) => {
+                notes.push(format!(
+                    "CdA: VECTO's declaration cross-wind correction, parameter set {set} (segment table), vehicle height {CROSS_WIND_HEIGHT_M} m [dl]"
+                ));
+                Some(CrossWindParams {
+                    parameter_set: set,
+                    height_m: Some(CROSS_WIND_HEIGHT_M),
+                })
+            }
+            None => {
+                notes.push(
+                    "CdA: no cross-wind parameter set for this vehicle in the segment table; CdA constant"
+                        .into(),
+                );
+                None
+            }
+        }
+    } else {
+        None
     };
     let retarder = match &veh.retarder {
         Some(r)
@@ -666,6 +697,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             payload_kg,
             cda_m2: veh.cda,
             cda_speed_factor,
+            cross_wind,
             air_density_kg_per_m3: AIR_DENSITY,
             rolling_coeff: rrc,
             rolling_speed_coeff_s_per_m: 0.0,

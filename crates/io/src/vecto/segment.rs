@@ -121,6 +121,20 @@ impl Segment {
             trailer_axles,
         })
     }
+
+    /// The cross-wind correction's parameter set on `mission` (a drivelab key): `RigidSolo`,
+    /// `RigidTrailer`, `TractorSemitrailer` or `CoachBus`; none where the table gives `-`.
+    pub fn cross_wind_set(&self, mission: &str) -> Option<String> {
+        let which = if mission == "long_haul" {
+            "Long haul"
+        } else {
+            "Other"
+        };
+        match self.get(&format!("Cross Wind Correction - {which}")).trim() {
+            "-" | "" => None,
+            v => Some(v.to_string()),
+        }
+    }
 }
 
 /// The valid class row for a vehicle category (`Tractor`), axle configuration (`4x2`) and gross
