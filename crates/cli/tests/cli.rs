@@ -335,6 +335,33 @@ fn set_changes_a_value_records_it_and_keeps_the_base_run() {
     );
 }
 
+/// The trucks' speed limiter (90 km/h, EU rules): full throttle tops out inside the limiter's
+/// band below the set speed, and a lower setting by `--set` lowers the top speed with it.
+#[test]
+fn the_speed_limiter_caps_the_wot_top_speed() {
+    let dir = tempfile::tempdir().unwrap();
+    for (limit, extra) in [(90.0, None), (70.0, Some("ecu.speed_limit_kmh=70"))] {
+        let out = dir.path().join(format!("wot-{limit}"));
+        let mut args = vec![
+            "--vehicle",
+            "long-haul-40t",
+            "--scenario",
+            "wot",
+            "--payload-kg",
+            "0",
+        ];
+        if let Some(e) = extra {
+            args.extend(["--set", e]);
+        }
+        let (s, _) = run_json(&out, &args);
+        let top = s["wot"]["top_speed_kmh"].as_f64().unwrap();
+        assert!(
+            top <= limit && top >= limit - 2.5,
+            "limit {limit}: top speed {top} km/h"
+        );
+    }
+}
+
 #[test]
 fn scenarios_write_their_sections() {
     let dir = tempfile::tempdir().unwrap();

@@ -22,6 +22,13 @@
 //! controls the engine to that speed alone (the pedal is ignored), with the TCU's torque limit
 //! applied on re-engagement.
 //!
+//! # Vehicle speed limiter (EU Directive 92/6/EEC: 90 km/h for trucks, 100 km/h for buses)
+//! With `speed_limit_kmh` set, the torque request is capped as the vehicle nears the limit:
+//! `T ≤ T_max · clamp((v_lim − v) / Δv, 0, 1)` over a proportional band `Δv` of
+//! [`SPEED_LIMIT_BAND_KMH`]. The speed settles where the capped torque meets the road load,
+//! inside the band below the limit, never above it on the level; downhill the limiter only
+//! removes traction (it does not brake), as a real limiter does.
+//!
 //! # Brakes, exhaust brake, ignition
 //! Service brake torque `= brake pedal × max_brake_torque_nm`. The exhaust brake is requested
 //! while braking with the accelerator released (it acts under fuel cut only). Ignition is
@@ -84,7 +91,13 @@ pub struct EcuParams {
     #[serde(default = "eb_threshold")]
     pub exhaust_brake_pedal_pct: f64,
     pub pedal_map: PedalMapParams,
+    /// Vehicle speed limiter set speed, km/h; none: no limiter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_limit_kmh: Option<f64>,
 }
+
+/// Proportional band of the speed limiter below its set speed, km/h.
+pub const SPEED_LIMIT_BAND_KMH: f64 = 2.0;
 
 fn eb_threshold() -> f64 {
     5.0
@@ -102,6 +115,7 @@ struct Ids {
     ignition: SignalId,
     exhaust: SignalId,
     brake_cmd: SignalId,
+    vehicle_speed: SignalId,
 }
 
 /// The runtime ECU.
@@ -115,6 +129,8 @@ pub struct Ecu {
     max_brake: f64,
     eb_threshold: f64,
     pedal_map: Table2D,
+    /// Speed limiter set speed, km/h (infinite: none).
+    speed_limit: f64,
     /// External-reset state of the governor, N·m.
     reset: f64,
     reset_gain: CachedLagGain,
@@ -147,7 +163,11 @@ impl EcuParams {
             false,
         )?;
         let pedal_map = self.pedal_map.build()?;
+        if let Some(v) = self.speed_limit_kmh {
+            drivelab_models::params::check_range("ecu.speed_limit_kmh", v, 5.0, 300.0, false)?;
+        }
         Ok(Ecu {
+            speed_limit: self.speed_limit_kmh.unwrap_or(f64::INFINITY),
             period: crate::period("ecu.rate_hz", self.rate_hz)?,
             idle: self.idle_speed_rpm * RPM_TO_RADPS,
             kp: self.idle_kp_nm_per_rpm / RPM_TO_RADPS,
@@ -186,7 +206,7 @@ impl Controller for Ecu {
         WRITES
     }
     fn connect(&mut self, r: &Registry) -> Result<(), CoreError> {
-        let [accel, brake, engine_speed, engine_torque, sync, limit, torque_cmd, ignition, exhaust, brake_cmd] =
+        let [accel, brake, engine_speed, engine_torque, sync, limit, torque_cmd, ignition, exhaust, brake_cmd, vehicle_speed] =
             crate::ids(
                 r,
                 [
@@ -200,6 +220,7 @@ impl Controller for Ecu {
                     "EngineCmd_Ignition_bool",
                     "EngineCmd_ExhaustBrake_bool",
                     "BrakesCmd_Torque_Nm",
+                    "Vehicle_Speed_kmh",
                 ],
             )?;
         self.ids = Some(Ids {
@@ -213,6 +234,7 @@ impl Controller for Ecu {
             ignition,
             exhaust,
             brake_cmd,
+            vehicle_speed,
         });
         Ok(())
     }
@@ -244,7 +266,12 @@ impl Controller for Ecu {
                 .min(self.max_torque)
                 .max(governor)
         };
-        let applied = requested.min(limit).clamp(0.0, self.max_torque);
+        let mut applied = requested.min(limit).clamp(0.0, self.max_torque);
+        if self.speed_limit.is_finite() && sync <= 0.0 {
+            let v = bus.get(id.vehicle_speed);
+            let share = ((self.speed_limit - v) / SPEED_LIMIT_BAND_KMH).clamp(0.0, 1.0);
+            applied = applied.min(share * self.max_torque);
+        }
         // External reset: the integrator state follows the torque the engine really delivered
         // (its measurement from the last step), so neither the engine's limits nor its turbo
         // lag can wind the governor up.

@@ -93,7 +93,8 @@ impl ChassisParams {
         check_min("chassis.mass_kg", self.mass_kg, 0.0, false)?;
         check_min("chassis.payload_kg", self.payload_kg, 0.0, true)?;
         check_min("chassis.cda_m2", self.cda_m2, 0.0, true)?;
-        let cda_factor =
+        // The factor over speed: given as a curve, or formed from VECTO's correction.
+        let curve =
             match (&self.cda_speed_factor, &self.cross_wind) {
                 (Some(_), Some(_)) => return Err(CoreError::param(
                     "chassis.cross_wind",
@@ -102,29 +103,19 @@ impl ChassisParams {
                 )),
                 (None, Some(w)) => {
                     let (speed_kmh, cda) = w.curve(self.cda_m2)?;
-                    let factor = cda
-                        .iter()
-                        .map(|c| {
-                            if self.cda_m2 > 0.0 {
-                                c / self.cda_m2
-                            } else {
-                                1.0
-                            }
-                        })
-                        .collect();
-                    Some(
-                        Table1D::named(
-                            "chassis.cross_wind",
-                            "speed_kmh",
-                            speed_kmh,
-                            "factor",
-                            factor,
-                            Extrapolation::Clamp,
-                        )?
-                        .scale_axis(KMH_TO_MPS),
-                    )
+                    let per = |c: f64| {
+                        if self.cda_m2 > 0.0 {
+                            c / self.cda_m2
+                        } else {
+                            1.0
+                        }
+                    };
+                    Some((
+                        "chassis.cross_wind",
+                        speed_kmh,
+                        cda.into_iter().map(per).collect(),
+                    ))
                 }
-                (None, None) => None,
                 (Some(c), None) => {
                     for (i, k) in c.factor.iter().enumerate() {
                         check_min(
@@ -134,19 +125,28 @@ impl ChassisParams {
                             true,
                         )?;
                     }
-                    Some(
-                        Table1D::named(
-                            "chassis.cda_speed_factor",
-                            "speed_kmh",
-                            c.speed_kmh.clone(),
-                            "factor",
-                            c.factor.clone(),
-                            Extrapolation::Clamp,
-                        )?
-                        .scale_axis(KMH_TO_MPS),
-                    )
+                    Some((
+                        "chassis.cda_speed_factor",
+                        c.speed_kmh.clone(),
+                        c.factor.clone(),
+                    ))
                 }
+                (None, None) => None,
             };
+        let cda_factor = match curve {
+            Some((name, speed_kmh, factor)) => Some(
+                Table1D::named(
+                    name,
+                    "speed_kmh",
+                    speed_kmh,
+                    "factor",
+                    factor,
+                    Extrapolation::Clamp,
+                )?
+                .scale_axis(KMH_TO_MPS),
+            ),
+            None => None,
+        };
         check_min(
             "chassis.air_density_kg_per_m3",
             self.air_density_kg_per_m3,

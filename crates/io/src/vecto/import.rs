@@ -487,6 +487,18 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             None
         }
     };
+    // The EU's speed limiter for trucks (Directive 92/6/EEC): 90 km/h. Buses (100 km/h in the
+    // same directive) are left without one: VECTO's coach mission asks for 100 km/h itself.
+    let speed_limit_kmh = match veh.veh_cat.to_ascii_lowercase().as_str() {
+        "tractor" | "rigidtruck" => Some(90.0),
+        _ => None,
+    };
+    if let Some(v) = speed_limit_kmh {
+        notes.push(format!(
+            "speed limiter: {v} km/h for a {} (EU Directive 92/6/EEC) [dl]",
+            veh.veh_cat
+        ));
+    }
     // VECTO's declaration cross-wind correction: the parameter set from the segment table
     // for the mission; the height is drivelab's assumption (the bundled VECTO 3.0.1 table has
     // no height column).
@@ -763,6 +775,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
                 speed_rpm: vec![0.0, n_top],
                 torque_nm: vec![vec![0.0, 0.0], vec![ind_max, ind_max]],
             },
+            speed_limit_kmh,
         },
         tcu: sections.tcu,
         topology: Default::default(),
