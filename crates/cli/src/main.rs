@@ -849,6 +849,9 @@ type Prepared =
 fn prepare(a: &RunArgs) -> Prepared {
     let (mut params, changes) =
         load_vehicle(&a.vehicle, a.mission.as_deref(), a.payload_kg, &a.sets)?;
+    for w in drivelab_sim::consistency::warnings(&params) {
+        eprintln!("warning: {}: {w}", a.vehicle);
+    }
     if a.without_hybrid {
         params = params.without_hybrid();
     }
@@ -1419,6 +1422,9 @@ fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions
 
 fn check(vehicle: &str) -> Res {
     let p = load_vehicle(vehicle, None, None, &[])?.0;
+    for w in drivelab_sim::consistency::warnings(&p) {
+        println!("warning: {w}");
+    }
     let ratios = p.gear_ratios()?;
     println!(
         "{vehicle}: ok — {} ({} gears, {:.0} kg); gear ratios {}",

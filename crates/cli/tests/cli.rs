@@ -152,6 +152,24 @@ fn check_accepts_the_preset_file() {
         .success();
 }
 
+/// `check` warns where sections disagree, naming both fields: an ECU torque limit below what
+/// the full-load curve needs (the trial's 996 N·m against 1216 N·m).
+#[test]
+fn check_warns_of_inconsistent_sections() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = BUS.replacen("max_torque_nm = 1600.0", "max_torque_nm = 996.0", 1);
+    assert_ne!(text, BUS, "the preset has an ECU torque limit");
+    let f = write(dir.path(), "bus.toml", &text);
+    let o = drivelab().args(["check", &f]).output().unwrap();
+    assert!(o.status.success());
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("warning: ecu.max_torque_nm = 996 N·m")
+            && out.contains("engine.full_load.torque_nm"),
+        "{out}"
+    );
+}
+
 /// Writes `text` as `name`, runs `drivelab <cmd> <flag?> <file>` and checks that it fails,
 /// without a panic, with a message containing every one of `needles`.
 fn refused(cmd: &[&str], name: &str, text: &str, needles: &[&str]) {

@@ -9,6 +9,7 @@
 //! vehicle is assembled. A whole simulation is a plain value, so a snapshot is a clone and
 //! restoring it continues bit for bit.
 
+pub mod consistency;
 pub mod cycle;
 pub mod faults;
 pub mod following;
