@@ -118,7 +118,7 @@ mod tests {
     #[test]
     fn inconsistent_sections_are_named() {
         let mut p = bus();
-        p.ecu.max_torque_nm = 0.8 * p.ecu.max_torque_nm;
+        p.ecu.max_torque_nm *= 0.8;
         let w = warnings(&p);
         assert!(
             w.iter().any(
