@@ -773,43 +773,68 @@ pub(crate) fn execute(
         )
     };
     let settings = run_settings(a);
-    let row = match catalog_id {
-        Some(id) => run_row::RunRow::existing(&a.workspace, id),
-        None => run_row::RunRow::start(
-            &a.workspace,
-            &drivelab_io::catalog::NewRun {
-                source: if source == Source::Ui { "ui" } else { "cli" },
-                vehicle: &listed,
-                scenario: &a.scenario,
-                cycle: if a.scenario == "drive-cycle" {
-                    &label
-                } else {
-                    ""
-                },
-                settings: &settings,
-                // A run that cannot start (a bad vehicle, `--set` or flag) writes no folder:
-                // it is listed without one and replaces no earlier run's row.
-                dir: &if prepared.is_ok() {
-                    a.out.clone().unwrap_or_else(|| a.workspace.join(&folder))
-                } else {
-                    PathBuf::new()
-                },
-            },
-        ),
+    let dir = if prepared.is_ok() {
+        a.out.clone().unwrap_or_else(|| a.workspace.join(&folder))
+    } else {
+        PathBuf::new()
     };
-    let out = match (&a.out, source) {
-        (Some(o), _) => o.clone(),
-        (None, Source::Cli) => a.workspace.join(&folder),
-        (None, Source::Ui) => a
-            .workspace
-            .join("runs")
-            .join(format!("{}-{folder}", row.id().unwrap_or_default())),
+    let new_run = drivelab_io::catalog::NewRun {
+        source: if source == Source::Ui { "ui" } else { "cli" },
+        vehicle: &listed,
+        scenario: &a.scenario,
+        cycle: if a.scenario == "drive-cycle" {
+            &label
+        } else {
+            ""
+        },
+        settings: &settings,
+        // A run that cannot start (a bad vehicle, `--set` or flag) writes no folder: it is
+        // listed without one and replaces no earlier run's row.
+        dir: &dir,
     };
-    if prepared.is_ok() {
-        row.set_dir(&out);
-    }
-    let result = prepared
-        .and_then(|(params, cfg, changes)| finish_run(a, &params, &cfg, &changes, &out, watch));
+    let finish = |out: &std::path::Path| {
+        prepared.and_then(|(params, cfg, changes)| finish_run(a, &params, &cfg, &changes, out, watch))
+    };
+    let (row, result) = match (catalog_id, &a.out, source) {
+        (Some(id), _, _) => {
+            let row = run_row::RunRow::existing(&a.workspace, id);
+            let out = match &a.out {
+                Some(o) => o.clone(),
+                None if source == Source::Cli => a.workspace.join(&folder),
+                None => a
+                    .workspace
+                    .join("runs")
+                    .join(format!("{}-{folder}", row.id().unwrap_or_default())),
+            };
+            if !dir.as_os_str().is_empty() {
+                row.set_dir(&out);
+            }
+            (row, finish(&out))
+        }
+        (None, Some(_), _) | (None, None, Source::Cli) => {
+            // The folder does not depend on the row: the catalog registers the run (open,
+            // mark interrupted runs, insert: a few fsyncs) on a second thread while the run
+            // goes on.
+            let out = a.out.clone().unwrap_or_else(|| a.workspace.join(&folder));
+            std::thread::scope(|scope| {
+                let row = scope.spawn(|| run_row::RunRow::start(&a.workspace, &new_run));
+                let result = finish(&out);
+                let row = row.join().unwrap_or_else(|_| run_row::RunRow::none());
+                (row, result)
+            })
+        }
+        (None, None, Source::Ui) => {
+            let row = run_row::RunRow::start(&a.workspace, &new_run);
+            let out = a
+                .workspace
+                .join("runs")
+                .join(format!("{}-{folder}", row.id().unwrap_or_default()));
+            if !dir.as_os_str().is_empty() {
+                row.set_dir(&out);
+            }
+            (row, finish(&out))
+        }
+    };
     match &result {
         Ok(e) => row.done(&headline(&e.json)),
         Err(e) if e.is::<Cancelled>() => row.cancelled(),
@@ -1031,14 +1056,27 @@ fn save_outputs(
     params: &VehicleParams,
 ) -> Res {
     let run_id = results::begin_run_files(out)?;
-    results::write_trace_csv(&out.join("timeseries.csv"), trace)?;
-    let parquet = drivelab_io::trace_parquet::to_parquet_tagged(trace, Some(&run_id))?;
-    results::write_atomic(&out.join("timeseries.parquet"), |w| w.write_all(&parquet))?;
-    let vsum = drivelab_analysis::vecto_table::vecto_table_csv(summary);
-    results::write_atomic(&out.join("vecto_summary.csv"), |w| {
-        w.write_all(vsum.as_bytes())
+    // The CSV (the largest file) is written on a second thread while this one encodes the
+    // Parquet file and writes the small ones; `summary.json` still comes last.
+    let csv_path = out.join("timeseries.csv");
+    std::thread::scope(|scope| -> Res {
+        let csv = scope.spawn(|| results::write_trace_csv(&csv_path, trace));
+        let rest = (|| -> Res {
+            let parquet = drivelab_io::trace_parquet::to_parquet_tagged(trace, Some(&run_id))?;
+            results::write_atomic(&out.join("timeseries.parquet"), |w| w.write_all(&parquet))?;
+            let vsum = drivelab_analysis::vecto_table::vecto_table_csv(summary);
+            results::write_atomic(&out.join("vecto_summary.csv"), |w| {
+                w.write_all(vsum.as_bytes())
+            })?;
+            write_vehicle_toml(out, params, &run_id)
+        })();
+        let csv = csv
+            .join()
+            .map_err(|_| "the thread writing timeseries.csv panicked")?;
+        rest?;
+        csv?;
+        Ok(())
     })?;
-    write_vehicle_toml(out, params, &run_id)?;
     results::finish_run_files(
         out,
         json,

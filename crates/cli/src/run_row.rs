@@ -54,11 +54,7 @@ impl RunRow {
             Ok(c) => c,
             Err(e) => {
                 warn("cannot open it", &e);
-                return Self {
-                    catalog: None,
-                    id: None,
-                    settled: Default::default(),
-                };
+                return Self::none();
             }
         };
         // Rows of runs whose process is gone are marked interrupted by every run, not only by
@@ -73,6 +69,15 @@ impl RunRow {
         Self {
             catalog: Some(catalog),
             id,
+            settled: Default::default(),
+        }
+    }
+
+    /// No row (the thread registering it failed).
+    pub fn none() -> Self {
+        Self {
+            catalog: None,
+            id: None,
             settled: Default::default(),
         }
     }

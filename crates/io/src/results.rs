@@ -105,22 +105,33 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), IoError> {
 
 /// Writes a trace as CSV: `time_s` then one column per signal.
 pub fn write_trace_csv(path: &Path, trace: &Trace) -> Result<(), IoError> {
-    write_atomic(path, |w| {
-        let mut c = csv::Writer::from_writer(w);
+    write_atomic(path, |w| write_trace_csv_to(w, trace))
+}
+
+/// The CSV of [`write_trace_csv`] into `w`. The header goes through the csv writer (a name
+/// may need quoting); a number never does, so the rows are formatted straight into the
+/// output (the same bytes, without the per-field quoting scan).
+pub fn write_trace_csv_to(w: &mut dyn Write, trace: &Trace) -> std::io::Result<()> {
+    {
+        let mut c = csv::Writer::from_writer(&mut *w);
         let mut header = vec!["time_s".to_string()];
         header.extend(trace.names.iter().cloned());
         c.write_record(&header)?;
-        let mut num = Number::default();
-        for i in 0..trace.len() {
-            c.write_field(num.format(round_sig(trace.time[i])))?;
-            for col in &trace.columns {
-                c.write_field(num.format(round_sig(col[i])))?;
-            }
-            c.write_record(None::<&[u8]>)?;
-        }
         c.flush()?;
-        Ok(())
-    })
+    }
+    let mut num = Number::default();
+    let mut line: Vec<u8> = Vec::with_capacity(32 * (trace.columns.len() + 1));
+    for i in 0..trace.len() {
+        line.clear();
+        line.extend_from_slice(num.format(round_sig(trace.time[i])));
+        for col in &trace.columns {
+            line.push(b',');
+            line.extend_from_slice(num.format(round_sig(col[i])));
+        }
+        line.push(b'\n');
+        w.write_all(&line)?;
+    }
+    Ok(())
 }
 
 /// Reads a trace CSV written by [`write_trace_csv`].
