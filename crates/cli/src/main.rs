@@ -12,6 +12,7 @@ mod hils;
 mod realtime;
 mod run_row;
 mod serve;
+mod sweep;
 mod verify;
 mod whtc;
 use drivelab_analysis::{summarize, RunContext, Summary};
@@ -131,6 +132,13 @@ enum Command {
         #[arg(long, default_value = "city-bus")]
         vehicle: String,
     },
+    /// Run many variants of one vehicle (a grid, Latin hypercube or Sobol sample over any
+    /// vehicle-file parameters) in parallel, into one table (CSV, Parquet) and an HTML report;
+    /// a stopped sweep resumes where it stopped.
+    #[command(
+        after_help = "Examples:\n  drivelab sweep examples/studies/city_bus_cda_payload.toml\n  drivelab sweep my_study.toml -j 8 --workspace studies"
+    )]
+    Sweep(sweep::SweepArgs),
     /// Compare the summaries of two or more runs side by side, with deltas to the first.
     #[command(
         after_help = "Example:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus"
@@ -364,6 +372,7 @@ fn main() -> ExitCode {
         } => whtc::whtc(&vehicle, &sets, cycle.as_ref(), seed_formula, out),
         Command::List { what, vehicle } => list(what, &vehicle),
         Command::Compare { runs } => compare(&runs),
+        Command::Sweep(a) => sweep::sweep(&a),
         Command::Report { runs, out } => report(&runs, out),
         Command::Check { vehicle } => check(&vehicle),
         Command::Import {
@@ -436,12 +445,19 @@ fn parse_override(s: &str) -> Result<(String, Override), Box<dyn std::error::Err
 }
 
 /// Runs `sim` to the end with a progress bar once it takes longer than a second.
+/// Whether a long run draws its own progress bar (a sweep draws one over its variants
+/// instead).
+static RUN_BARS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
 fn run_with_bar(sim: Simulation) -> (RunResult, f64) {
     let total = sim.total_steps();
     let started = Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
     let result = sim.run_with_progress(20_000, |f| {
-        if bar.is_none() && started.elapsed() > Duration::from_secs(1) {
+        if bar.is_none()
+            && started.elapsed() > Duration::from_secs(1)
+            && RUN_BARS.load(std::sync::atomic::Ordering::Relaxed)
+        {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
                 indicatif::ProgressStyle::with_template(
@@ -650,7 +666,12 @@ fn with_scenario_file(a: &RunArgs) -> Result<RunArgs, Box<dyn std::error::Error>
     let Some(path) = a.scenario_file.clone() else {
         return Ok(a);
     };
-    let f = scenario_file::load_scenario_file(&path)?;
+    apply_scenario(&mut a, scenario_file::load_scenario_file(&path)?);
+    Ok(a)
+}
+
+/// The settings of a scenario file (or a study's `[run]`) over the flags of `a`.
+fn apply_scenario(a: &mut RunArgs, f: scenario_file::ScenarioFile) {
     a.scenario = f.scenario;
     macro_rules! take {
         ($($field:ident),*) => { $( if let Some(v) = f.$field { a.$field = v; } )* };
@@ -666,12 +687,11 @@ fn with_scenario_file(a: &RunArgs) -> Result<RunArgs, Box<dyn std::error::Error>
         vehicle,
         cycle
     );
-    a.mission = f.mission.or(a.mission);
+    a.mission = f.mission.or(a.mission.take());
     a.from_kmh = f.from_kmh.or(a.from_kmh);
     a.duration_s = f.duration_s.or(a.duration_s);
     a.pedal_pct = f.pedal_pct.or(a.pedal_pct);
-    a.inputs = f.inputs.or(a.inputs);
-    Ok(a)
+    a.inputs = f.inputs.or(a.inputs.take());
 }
 
 /// A finished `run`: where its files are and what it found.
@@ -793,7 +813,8 @@ pub(crate) fn execute(
         dir: &dir,
     };
     let finish = |out: &std::path::Path| {
-        prepared.and_then(|(params, cfg, changes)| finish_run(a, &params, &cfg, &changes, out, watch))
+        prepared
+            .and_then(|(params, cfg, changes)| finish_run(a, &params, &cfg, &changes, out, watch))
     };
     let (row, result) = match (catalog_id, &a.out, source) {
         (Some(id), _, _) => {
@@ -844,11 +865,13 @@ pub(crate) fn execute(
 }
 
 /// The run's settings as the catalog keeps them.
-fn run_settings(a: &RunArgs) -> serde_json::Value {
+pub(crate) fn run_settings(a: &RunArgs) -> serde_json::Value {
     serde_json::json!({
         "vehicle": a.vehicle, "scenario": a.scenario, "cycle": a.cycle, "mission": a.mission,
         "speed_kmh": a.speed_kmh, "grade_pct": a.grade_pct, "from_kmh": a.from_kmh,
-        "to_kmh": a.to_kmh, "duration_s": a.duration_s, "step_ms": a.step_ms,
+        "to_kmh": a.to_kmh, "duration_s": a.duration_s, "pedal_pct": a.pedal_pct,
+        "inputs": a.inputs, "gear": a.gear, "max_slip_s": a.max_slip_s,
+        "min_accel_mps2": a.min_accel_mps2, "step_ms": a.step_ms,
         "record": a.record, "record_hz": a.record_hz, "payload_kg": a.payload_kg,
         "set": a.sets, "overrides": a.overrides, "faults": a.faults, "without_hybrid": a.without_hybrid,
     })

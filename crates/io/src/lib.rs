@@ -16,6 +16,8 @@ pub mod error;
 pub mod mission_csv;
 pub mod results;
 pub mod scenario_file;
+pub mod study_file;
+pub mod table_file;
 pub mod time_table;
 pub mod trace_parquet;
 pub mod vecto;

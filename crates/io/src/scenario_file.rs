@@ -46,7 +46,13 @@ pub fn load_scenario_file(path: &Path) -> Result<ScenarioFile, IoError> {
             e.to_string().replace("TOML parse error at ", ""),
         )
     })?;
-    let dir = path.parent().unwrap_or(Path::new("."));
+    resolve_paths(&mut f, path.parent().unwrap_or(Path::new(".")));
+    Ok(f)
+}
+
+/// Takes the relative vehicle, cycle, mission (`.toml`, `.csv`) and input files of `f` relative
+/// to `dir` (the folder of the file that named them).
+pub fn resolve_paths(f: &mut ScenarioFile, dir: &Path) {
     let resolve = |s: &str| -> String {
         let p = Path::new(s);
         if p.is_relative() && (s.ends_with(".toml") || s.ends_with(".csv")) {
@@ -60,8 +66,8 @@ pub fn load_scenario_file(path: &Path) -> Result<ScenarioFile, IoError> {
     f.mission = f.mission.as_deref().map(resolve);
     f.inputs = f
         .inputs
+        .take()
         .map(|p| if p.is_relative() { dir.join(p) } else { p });
-    Ok(f)
 }
 
 #[cfg(test)]

@@ -21,6 +21,20 @@ fn err(e: parquet::errors::ParquetError) -> IoError {
     IoError::content("timeseries.parquet", e.to_string())
 }
 
+/// drivelab's writer properties: `created_by`, and `metadata` as key-value metadata.
+pub(crate) fn properties(metadata: Option<Vec<(&str, String)>>) -> Arc<WriterProperties> {
+    Arc::new(
+        WriterProperties::builder()
+            .set_created_by(format!("drivelab {}", env!("CARGO_PKG_VERSION")))
+            .set_key_value_metadata(metadata.map(|kv| {
+                kv.into_iter()
+                    .map(|(k, v)| parquet::file::metadata::KeyValue::new(k.to_string(), v))
+                    .collect()
+            }))
+            .build(),
+    )
+}
+
 /// The trace as a Parquet file's bytes.
 pub fn to_parquet(trace: &Trace) -> Result<Vec<u8>, IoError> {
     to_parquet_tagged(trace, None)
@@ -45,17 +59,7 @@ pub fn to_parquet_tagged(trace: &Trace, run_id: Option<&str>) -> Result<Vec<u8>,
             .build()
             .map_err(err)?,
     );
-    let props = Arc::new(
-        WriterProperties::builder()
-            .set_created_by(format!("drivelab {}", env!("CARGO_PKG_VERSION")))
-            .set_key_value_metadata(run_id.map(|id| {
-                vec![parquet::file::metadata::KeyValue::new(
-                    RUN_ID_KEY.to_string(),
-                    id.to_string(),
-                )]
-            }))
-            .build(),
-    );
+    let props = properties(run_id.map(|id| vec![(RUN_ID_KEY, id.to_string())]));
     let mut out = Vec::new();
     let mut w = SerializedFileWriter::new(&mut out, schema, props).map_err(err)?;
     let mut rg = w.next_row_group().map_err(err)?;
