@@ -117,6 +117,48 @@ fn record_selects_signals_and_rate() {
         .starts_with("time_s,Engine_Speed_rpm,Gearbox_Gear_1"));
 }
 
+/// Every scenario records what `--record` asks for on top of the signals its own figures
+/// need; without `--record` it records the default set too, so its report has the torque
+/// trace and the BSFC map.
+#[test]
+fn record_is_honoured_in_every_scenario() {
+    let dir = tempfile::tempdir().unwrap();
+    let header = |out: &Path| {
+        let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+        csv.lines().next().unwrap().to_string()
+    };
+    for (vehicle, scenario, extra) in [
+        ("city-bus", "wot", &["--duration-s", "40"][..]),
+        ("city-bus", "coastdown", &["--from-kmh", "40", "--to-kmh", "20"][..]),
+        ("city-bus", "gradeability", &[][..]),
+        ("city-bus", "cruise", &["--duration-s", "40"][..]),
+        ("city-bus-at", "stall", &["--duration-s", "10"][..]),
+    ] {
+        for record in [Some("Engine_FuelRate_gps,Brakes_Torque_Nm"), None] {
+            let out = dir.path().join(format!("{scenario}-{}", record.is_some()));
+            let mut c = drivelab();
+            c.args(["run", "--quiet", "--vehicle", vehicle, "--scenario", scenario])
+                .args(extra)
+                .args(["--out", out.to_str().unwrap()]);
+            if let Some(r) = record {
+                c.args(["--record", r]);
+            }
+            c.assert().success();
+            let h = header(&out);
+            let want: &[&str] = match record {
+                Some(_) => &["Engine_FuelRate_gps", "Brakes_Torque_Nm"],
+                None => &["Engine_Torque_Nm", "Engine_FuelRate_gps", "Vehicle_Speed_kmh"],
+            };
+            for w in want {
+                assert!(
+                    h.split(',').any(|c| c == *w),
+                    "{scenario} --record {record:?}: {w} missing from {h}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn lists_presets_cycles_and_signals() {
     let o = drivelab().args(["list", "cycles"]).output().unwrap();

@@ -15,7 +15,6 @@
 use drivelab_core::signal::Override;
 use drivelab_core::units::KMH_TO_MPS;
 use drivelab_core::CoreError;
-use drivelab_sim::simulation::Record;
 use drivelab_sim::{RunConfig, VehicleParams};
 use serde_json::json;
 
@@ -85,7 +84,7 @@ pub fn run(params: &VehicleParams, s: &Coastdown, base: &RunConfig) -> Result<Ou
     }
     let cycle = constant_cycle("coastdown", 0.0, 0.0, 3600.0)?;
     let mut cfg = base.clone();
-    cfg.record = Record::Signals(vec!["Vehicle_Speed_mps".into()]);
+    cfg.record = base.record.with(&["Vehicle_Speed_mps"]);
     let overrides = [
         ("GearboxCmd_Gear_1", Override::Constant(0.0)),
         ("ClutchCmd_Engage_pct", Override::Constant(0.0)),

@@ -7,7 +7,6 @@
 
 use drivelab_core::units::KMH_TO_MPS;
 use drivelab_core::CoreError;
-use drivelab_sim::simulation::Record;
 use drivelab_sim::{RunConfig, VehicleParams};
 use serde_json::json;
 
@@ -82,19 +81,14 @@ pub fn run(params: &VehicleParams, s: &Cruise, base: &RunConfig) -> Result<Outco
         vec![s.grade_pct; 4],
     )?;
     let mut cfg = base.clone();
-    cfg.record = Record::Signals(
-        [
-            "Engine_FuelRate_gps",
-            "Engine_Speed_rpm",
-            "Engine_Torque_Nm",
-            "Vehicle_Speed_kmh",
-            "Gearbox_Gear_1",
-            "Driver_AccelPedal_pct",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect(),
-    );
+    cfg.record = base.record.with(&[
+        "Engine_FuelRate_gps",
+        "Engine_Speed_rpm",
+        "Engine_Torque_Nm",
+        "Vehicle_Speed_kmh",
+        "Gearbox_Gear_1",
+        "Driver_AccelPedal_pct",
+    ]);
     let sim = simulation(params, cycle.clone(), &cfg, &[])?;
     let run = sim.run();
     let tr = &run.trace;

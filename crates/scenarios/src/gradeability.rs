@@ -26,7 +26,6 @@
 use drivelab_core::signal::Override;
 use drivelab_core::units::RadPerSec;
 use drivelab_core::CoreError;
-use drivelab_sim::simulation::Record;
 use drivelab_sim::vehicle::Transmission;
 use drivelab_sim::{RunConfig, RunResult, Vehicle, VehicleParams};
 use serde_json::json;
@@ -181,14 +180,11 @@ fn try_start(
     let cycle = constant_cycle("start-on-grade", 30.0 / 3.6, grade_pct, secs)?;
     let mut cfg = base.clone();
     let clutch = params.clutch.is_some();
-    let mut record = vec![
-        "Vehicle_Speed_mps".to_string(),
-        "Vehicle_Accel_mps2".to_string(),
-    ];
+    let mut record = vec!["Vehicle_Speed_mps", "Vehicle_Accel_mps2"];
     if clutch {
-        record.push("Clutch_State_1".into());
+        record.push("Clutch_State_1");
     }
-    cfg.record = Record::Signals(record);
+    cfg.record = base.record.with(&record);
     let overrides = [
         ("Driver_AccelPedal_pct", Override::Constant(100.0)),
         ("Driver_BrakePedal_pct", Override::Constant(0.0)),

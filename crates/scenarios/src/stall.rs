@@ -17,7 +17,6 @@
 use drivelab_core::signal::Override;
 use drivelab_core::units::RadPerSec;
 use drivelab_core::CoreError;
-use drivelab_sim::simulation::Record;
 use drivelab_sim::vehicle::Transmission;
 use drivelab_sim::{RunConfig, Vehicle, VehicleParams};
 use serde_json::json;
@@ -90,20 +89,15 @@ pub fn run(params: &VehicleParams, s: &Stall, base: &RunConfig) -> Result<Outcom
     let top = params.gear_ratios()?.len();
     let cycle = constant_cycle("stall", 0.0, 0.0, s.duration_s)?;
     let mut cfg = base.clone();
-    cfg.record = Record::Signals(
-        [
-            "Engine_Speed_rpm",
-            "Engine_Torque_Nm",
-            "TorqueConverter_PumpTorque_Nm",
-            "TorqueConverter_TurbineTorque_Nm",
-            "TorqueConverter_SpeedRatio_1",
-            "Vehicle_Speed_kmh",
-            "Gearbox_Gear_1",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect(),
-    );
+    cfg.record = base.record.with(&[
+        "Engine_Speed_rpm",
+        "Engine_Torque_Nm",
+        "TorqueConverter_PumpTorque_Nm",
+        "TorqueConverter_TurbineTorque_Nm",
+        "TorqueConverter_SpeedRatio_1",
+        "Vehicle_Speed_kmh",
+        "Gearbox_Gear_1",
+    ]);
     let overrides = [
         ("Driver_AccelPedal_pct", Override::Constant(100.0)),
         ("Driver_BrakePedal_pct", Override::Constant(100.0)),

@@ -11,7 +11,6 @@
 use drivelab_core::signal::Override;
 use drivelab_core::units::{KMH_TO_MPS, RPM_TO_RADPS};
 use drivelab_core::CoreError;
-use drivelab_sim::simulation::Record;
 use drivelab_sim::vehicle::Transmission;
 use drivelab_sim::{RunConfig, VehicleParams};
 use serde_json::json;
@@ -96,18 +95,13 @@ pub fn run(params: &VehicleParams, s: &Wot, base: &RunConfig) -> Result<Outcome,
     let cycle = constant_cycle("wot", 250.0 * KMH_TO_MPS, 0.0, s.duration_s)?;
     let mut cfg = base.clone();
     cfg.record_hz = cfg.record_hz.max(50.0).min(1.0 / cfg.step_s);
-    cfg.record = Record::Signals(
-        [
-            "Vehicle_Speed_kmh",
-            "Vehicle_Accel_mps2",
-            "Vehicle_Distance_m",
-            "Engine_Speed_rpm",
-            "Gearbox_Gear_1",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect(),
-    );
+    cfg.record = base.record.with(&[
+        "Vehicle_Speed_kmh",
+        "Vehicle_Accel_mps2",
+        "Vehicle_Distance_m",
+        "Engine_Speed_rpm",
+        "Gearbox_Gear_1",
+    ]);
     let overrides = [
         ("Driver_AccelPedal_pct", Override::Constant(s.pedal_pct)),
         ("Driver_BrakePedal_pct", Override::Constant(0.0)),

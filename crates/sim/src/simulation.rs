@@ -25,6 +25,31 @@ pub enum Record {
     All,
     /// These signals (plus those the analysis needs).
     Signals(Vec<String>),
+    /// The default set and these signals (a scenario's own on top of what a run records by
+    /// default).
+    DefaultAnd(Vec<String>),
+}
+
+impl Record {
+    /// This selection with `needed` added (a scenario adds the signals its reduction reads to
+    /// what the user asked for, never replacing it).
+    pub fn with(&self, needed: &[&str]) -> Record {
+        let add = |list: &[String]| {
+            let mut v = list.to_vec();
+            for n in needed {
+                if !v.iter().any(|x| x == n) {
+                    v.push(n.to_string());
+                }
+            }
+            v
+        };
+        match self {
+            Record::All => Record::All,
+            Record::Default => Record::DefaultAnd(add(&[])),
+            Record::DefaultAnd(l) => Record::DefaultAnd(add(l)),
+            Record::Signals(l) => Record::Signals(add(l)),
+        }
+    }
 }
 
 /// Settings of one run (`Copy`-cheap apart from the lists).
@@ -241,17 +266,18 @@ impl Simulation {
         };
         match &cfg.record {
             Record::All => (0..reg.len()).for_each(|i| add(SignalId(i as u16))),
-            Record::Default => {
+            Record::Default | Record::DefaultAnd(_) => {
                 for n in DEFAULT_RECORDED {
                     if let Ok(id) = reg.lookup(n) {
                         add(id);
                     }
                 }
             }
-            Record::Signals(list) => {
-                for n in list {
-                    add(reg.lookup(n)?);
-                }
+            Record::Signals(_) => {}
+        }
+        if let Record::Signals(list) | Record::DefaultAnd(list) = &cfg.record {
+            for n in list {
+                add(reg.lookup(n)?);
             }
         }
         for n in ALWAYS_RECORDED {
