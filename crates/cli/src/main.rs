@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+mod compare;
 mod fmu;
 mod hils;
 mod realtime;
@@ -141,12 +142,19 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// Compare the summaries of two or more runs side by side, with deltas to the first.
     #[command(
-        after_help = "Example:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus"
+        after_help = "Examples:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus\n  drivelab compare out/* --format csv > runs.csv"
     )]
     Compare {
         /// Run folders (each with a summary.json).
         #[arg(required = true, num_args = 2..)]
         runs: Vec<PathBuf>,
+        /// Output: an aligned table (rounded, with differences), or CSV / JSON (full precision).
+        #[arg(long, value_enum, default_value = "table")]
+        format: compare::Format,
+        /// Every key, also those that describe the computation (wall time, run id, files,
+        /// operating-point histogram, each shift).
+        #[arg(long)]
+        all: bool,
     },
     /// Write a self-contained HTML report of one run, or of several overlaid.
     #[command(
@@ -371,7 +379,7 @@ fn main() -> ExitCode {
             out,
         } => whtc::whtc(&vehicle, &sets, cycle.as_ref(), seed_formula, out),
         Command::List { what, vehicle } => list(what, &vehicle),
-        Command::Compare { runs } => compare(&runs),
+        Command::Compare { runs, format, all } => compare(&runs, format, all),
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Report { runs, out } => report(&runs, out),
         Command::Check { vehicle } => check(&vehicle),
@@ -713,31 +721,127 @@ pub(crate) enum Source {
     Ui,
 }
 
-/// The catalog's headline metrics of a summary.
+/// A headline figure: its key in the scenario's section, label and unit.
+type Figure = (&'static str, &'static str, &'static str);
+
+/// Each scenario's own headline figures, by section.
+const SCENARIO_HEADLINES: &[(&str, &[Figure])] = &[
+    (
+        "wot",
+        &[
+            ("t_0_50_s", "0–50", "s"),
+            ("t_0_80_s", "0–80", "s"),
+            ("t_30_80_s", "30–80", "s"),
+            ("top_speed_kmh", "top", "km/h"),
+        ],
+    ),
+    (
+        "cruise",
+        &[
+            ("fuel_l_per_100km", "steady", "l/100 km"),
+            ("gear", "gear", ""),
+            ("engine_rpm", "", "rpm"),
+        ],
+    ),
+    (
+        "coastdown",
+        &[
+            ("f0_n", "F0", "N"),
+            ("f2_n_per_mps2", "F2", "N/(m/s)²"),
+            ("implied_cda_m2", "CdA", "m²"),
+        ],
+    ),
+    (
+        "startability",
+        &[("max_start_grade_pct", "start on", "% grade")],
+    ),
+    (
+        "stall",
+        &[
+            ("engine_rpm", "stall", "rpm"),
+            ("turbine_torque_nm", "turbine", "N·m"),
+        ],
+    ),
+];
+
+/// The catalog's headline metrics of a summary. A drive cycle or mission lists fuel per
+/// distance and how closely it followed; a scenario its own figures (`headline`, also as
+/// text), and fuel per distance only where it means something (cruise: the steady value,
+/// not the run-up).
 pub(crate) fn headline(json: &serde_json::Value) -> serde_json::Value {
     let mut m = serde_json::Map::new();
-    for k in [
-        "duration_s",
-        "distance_km",
-        "average_speed_kmh",
-        "fuel_kg",
-        "fuel_l_per_100km",
-        "co2_g_per_km",
-        "trace_rmse_kmh",
-        "gearshifts",
-        "energy_residual_pct",
-        "soc_delta_pct",
-        "engine_starts",
-    ] {
-        if let Some(v) = json.get(k) {
-            m.insert(k.into(), v.clone());
+    let scenario = json["scenario"].as_str().unwrap_or("drive-cycle");
+    let cycle_run = scenario == "drive-cycle";
+    let keys: &[&str] = if cycle_run {
+        &[
+            "duration_s",
+            "distance_km",
+            "average_speed_kmh",
+            "fuel_kg",
+            "fuel_l_per_100km",
+            "co2_g_per_km",
+            "trace_rmse_kmh",
+            "gearshifts",
+            "energy_residual_pct",
+            "soc_delta_pct",
+            "engine_starts",
+        ]
+    } else {
+        &[
+            "duration_s",
+            "distance_km",
+            "fuel_kg",
+            "energy_residual_pct",
+        ]
+    };
+    for k in keys {
+        if let Some(v) = json.get(*k) {
+            m.insert((*k).into(), v.clone());
         }
     }
-    if let Some(f) = json.get("following") {
-        m.insert("following".into(), f["status"].clone());
-        if f["status"] != "followed" {
-            m.insert("following_reason".into(), f["reason"].clone());
+    if cycle_run {
+        if let Some(f) = json.get("following") {
+            m.insert("following".into(), f["status"].clone());
+            if f["status"] != "followed" {
+                m.insert("following_reason".into(), f["reason"].clone());
+            }
         }
+    } else {
+        let mut text = Vec::new();
+        let mut own = serde_json::Map::new();
+        for (section, figures) in SCENARIO_HEADLINES {
+            for (key, label, unit) in *figures {
+                let Some(v) = json.get(*section).and_then(|s| s.get(*key)) else {
+                    continue;
+                };
+                own.insert(format!("{section}.{key}"), v.clone());
+                if let Some(x) = v.as_f64() {
+                    let t = format!("{label} {} {unit}", compare::round4(x));
+                    text.push(t.trim().to_string());
+                }
+            }
+        }
+        if let Some(g) = json
+            .get("gradeability")
+            .and_then(|g| g.get("max_grade_pct_by_gear"))
+        {
+            if let Some(first) = g
+                .as_array()
+                .and_then(|a| a.first())
+                .and_then(|x| x.as_f64())
+            {
+                own.insert("gradeability.max_grade_pct_1st".into(), first.into());
+                text.insert(0, format!("1st gear {} % grade", compare::round4(first)));
+            }
+        }
+        if scenario == "cruise" {
+            if let Some(v) = own.get("cruise.fuel_l_per_100km") {
+                m.insert("fuel_l_per_100km".into(), v.clone());
+            }
+        }
+        m.insert("scenario".into(), scenario.into());
+        m.insert("headline".into(), serde_json::Value::Object(own));
+        m.insert("headline_text".into(), text.join(", ").into());
     }
     serde_json::Value::Object(m)
 }
@@ -1016,7 +1120,7 @@ fn run(a: &RunArgs) -> Res {
         }
     }
     if !a.quiet {
-        print_summary(&e.summary);
+        print_summary(&e.summary, e.json["scenario"] == "drive-cycle");
         if e.mission {
             println!("VECTO-style result (vecto_summary.csv):");
             for (k, v) in drivelab_analysis::vecto_table::vecto_table(&e.summary) {
@@ -1174,103 +1278,79 @@ fn report(runs: &[PathBuf], out: Option<PathBuf>) -> Res {
     Ok(())
 }
 
-fn compare(runs: &[PathBuf]) -> Res {
+fn compare(runs: &[PathBuf], format: compare::Format, all: bool) -> Res {
     run_row::sweep_catalogs(runs);
-    let mut sums = Vec::new();
-    for r in runs {
-        sums.push(flatten(&results::read_summary(r)?, ""));
-    }
-    let mut keys: Vec<String> = Vec::new();
-    for s in &sums {
-        for (k, _) in s {
-            if !keys.contains(k) {
-                keys.push(k.clone());
-            }
-        }
-    }
-    let get = |i: usize, k: &str| {
-        sums[i]
-            .iter()
-            .find(|(x, _)| x == k)
-            .map(|(_, v)| v.clone())
-            .unwrap_or_else(|| "—".into())
-    };
-    let w = keys.iter().map(|k| k.len()).max().unwrap_or(0);
-    print!("{:<w$}", "");
-    for r in runs {
-        print!(
-            "  {:>24}",
-            r.file_name().and_then(|n| n.to_str()).unwrap_or("run")
-        );
-    }
-    println!();
-    for k in &keys {
-        print!("{k:<w$}");
-        let base = get(0, k).parse::<f64>().ok();
-        for i in 0..runs.len() {
-            let v = get(i, k);
-            let cell = match (i, base, v.parse::<f64>()) {
-                (0, _, _) | (_, None, _) | (_, _, Err(_)) => v,
-                (_, Some(b), Ok(x)) if b != 0.0 => {
-                    format!("{v} ({:+.1} %)", 100.0 * (x - b) / b.abs())
-                }
-                (_, Some(b), Ok(x)) => format!("{v} ({:+})", x - b),
-            };
-            print!("  {cell:>24}");
-        }
-        println!();
-    }
+    let summaries = runs
+        .iter()
+        .map(|r| results::read_summary(r))
+        .collect::<Result<Vec<_>, _>>()?;
+    print!("{}", compare::render(runs, &summaries, format, all));
     Ok(())
 }
 
-fn print_summary(s: &Summary) {
+fn print_summary(s: &Summary, cycle_run: bool) {
     let e = &s.energy_kwh;
-    let rows: Vec<(&str, String)> = vec![
-        ("vehicle / cycle", format!("{} / {}", s.vehicle, s.cycle)),
-        ("duration", format!("{:.1} s", s.duration_s)),
-        (
-            "distance",
-            format!(
-                "{:.3} km (cycle {:.3} km, {:+.2} %)",
-                s.distance_km, s.cycle_distance_km, s.distance_error_pct
-            ),
-        ),
-        ("average speed", format!("{:.2} km/h", s.average_speed_kmh)),
-        (
-            "trace following",
-            format!(
-                "RMSE {:.2} km/h, max {:.2} km/h{}",
-                s.trace_rmse_kmh,
-                s.trace_max_error_kmh,
-                match &s.following {
-                    Some(f) if f.status != "followed" =>
-                        format!(" — {}", f.status.replace('_', " ")),
-                    _ => String::new(),
-                }
-            ),
-        ),
-        (
-            "fuel",
-            match s.fuel_l_per_100km {
-                Some(l) => format!("{:.3} kg, {l:.2} l/100 km", s.fuel_kg),
-                None => format!(
-                    "{:.3} kg, {:.3} l (no distance travelled forwards: no l/100 km)",
-                    s.fuel_kg, s.fuel_l
+    // A scenario (WOT, cruise, coast-down, …) follows no cycle: per-cycle figures would mean
+    // nothing there; its own figures are printed after this table.
+    let rows: Vec<(&str, String)> = if cycle_run {
+        vec![
+            ("vehicle / cycle", format!("{} / {}", s.vehicle, s.cycle)),
+            ("duration", format!("{:.1} s", s.duration_s)),
+            (
+                "distance",
+                format!(
+                    "{:.3} km (cycle {:.3} km, {:+.2} %)",
+                    s.distance_km, s.cycle_distance_km, s.distance_error_pct
                 ),
-            },
-        ),
-        (
-            "CO2",
-            s.co2_g_per_km
-                .map_or("—".to_string(), |c| format!("{c:.0} g/km")),
-        ),
-        (
-            "gearshifts",
-            match s.gearshifts_per_100km {
-                Some(n) => format!("{} ({n:.0} per 100 km)", s.gearshifts),
-                None => s.gearshifts.to_string(),
-            },
-        ),
+            ),
+            ("average speed", format!("{:.2} km/h", s.average_speed_kmh)),
+            (
+                "trace following",
+                format!(
+                    "RMSE {:.2} km/h, max {:.2} km/h{}",
+                    s.trace_rmse_kmh,
+                    s.trace_max_error_kmh,
+                    match &s.following {
+                        Some(f) if f.status != "followed" =>
+                            format!(" — {}", f.status.replace('_', " ")),
+                        _ => String::new(),
+                    }
+                ),
+            ),
+            (
+                "fuel",
+                match s.fuel_l_per_100km {
+                    Some(l) => format!("{:.3} kg, {l:.2} l/100 km", s.fuel_kg),
+                    None => format!(
+                        "{:.3} kg, {:.3} l (no distance travelled forwards: no l/100 km)",
+                        s.fuel_kg, s.fuel_l
+                    ),
+                },
+            ),
+            (
+                "CO2",
+                s.co2_g_per_km
+                    .map_or("—".to_string(), |c| format!("{c:.0} g/km")),
+            ),
+            (
+                "gearshifts",
+                match s.gearshifts_per_100km {
+                    Some(n) => format!("{} ({n:.0} per 100 km)", s.gearshifts),
+                    None => s.gearshifts.to_string(),
+                },
+            ),
+        ]
+    } else {
+        vec![
+            ("vehicle / scenario", format!("{} / {}", s.vehicle, s.cycle)),
+            ("duration", format!("{:.1} s", s.duration_s)),
+            ("distance", format!("{:.3} km", s.distance_km)),
+            ("fuel", format!("{:.3} kg, {:.3} l", s.fuel_kg, s.fuel_l)),
+            ("gearshifts", s.gearshifts.to_string()),
+        ]
+    };
+    let mut rows = rows;
+    rows.extend(vec![
         (
             "fuel energy",
             format!(
@@ -1289,8 +1369,7 @@ fn print_summary(s: &Summary) {
             format!("{:.3} / {:.3} kWh", e.engine_positive, e.engine_negative),
         ),
         ("  auxiliaries", format!("{:.3} kWh", e.auxiliaries)),
-    ];
-    let mut rows = rows;
+    ]);
     if let Some(h) = &s.hybrid {
         rows.extend([
             (

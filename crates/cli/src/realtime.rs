@@ -247,7 +247,7 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
     }
     saved?;
     if !a.quiet {
-        print_summary(&summary);
+        print_summary(&summary, true);
         let p = &outcome.pacing;
         println!(
             "real time: {} steps of {} ms in {:.2} s wall, {} overruns, lateness p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs{}",

@@ -129,17 +129,28 @@ fn record_is_honoured_in_every_scenario() {
     };
     for (vehicle, scenario, extra) in [
         ("city-bus", "wot", &["--duration-s", "40"][..]),
-        ("city-bus", "coastdown", &["--from-kmh", "40", "--to-kmh", "20"][..]),
+        (
+            "city-bus",
+            "coastdown",
+            &["--from-kmh", "40", "--to-kmh", "20"][..],
+        ),
         ("city-bus", "gradeability", &[][..]),
-        ("city-bus", "cruise", &["--duration-s", "40"][..]),
+        ("city-bus", "cruise", &["--duration-s", "80"][..]),
         ("city-bus-at", "stall", &["--duration-s", "10"][..]),
     ] {
         for record in [Some("Engine_FuelRate_gps,Brakes_Torque_Nm"), None] {
             let out = dir.path().join(format!("{scenario}-{}", record.is_some()));
             let mut c = drivelab();
-            c.args(["run", "--quiet", "--vehicle", vehicle, "--scenario", scenario])
-                .args(extra)
-                .args(["--out", out.to_str().unwrap()]);
+            c.args([
+                "run",
+                "--quiet",
+                "--vehicle",
+                vehicle,
+                "--scenario",
+                scenario,
+            ])
+            .args(extra)
+            .args(["--out", out.to_str().unwrap()]);
             if let Some(r) = record {
                 c.args(["--record", r]);
             }
@@ -147,7 +158,11 @@ fn record_is_honoured_in_every_scenario() {
             let h = header(&out);
             let want: &[&str] = match record {
                 Some(_) => &["Engine_FuelRate_gps", "Brakes_Torque_Nm"],
-                None => &["Engine_Torque_Nm", "Engine_FuelRate_gps", "Vehicle_Speed_kmh"],
+                None => &[
+                    "Engine_Torque_Nm",
+                    "Engine_FuelRate_gps",
+                    "Vehicle_Speed_kmh",
+                ],
             };
             for w in want {
                 assert!(
@@ -157,6 +172,50 @@ fn record_is_honoured_in_every_scenario() {
             }
         }
     }
+}
+
+/// A scenario prints and lists its own headline figures, not a cycle's: no trace RMSE or
+/// distance error for a WOT run, and a cruise lists its steady fuel, not the run-up's.
+#[test]
+fn scenarios_have_their_own_headlines() {
+    let dir = tempfile::tempdir().unwrap();
+    let ws = dir.path().join("ws");
+    let run = |args: &[&str]| {
+        let out = drivelab()
+            .env("DRIVELAB_WORKSPACE", &ws)
+            .args(["run"])
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let wot = run(&["--scenario", "wot", "--duration-s", "60"]);
+    assert!(!wot.contains("RMSE") && !wot.contains("l/100 km"), "{wot}");
+    assert!(wot.contains("t_0_50_s"), "{wot}");
+    run(&["--scenario", "cruise", "--duration-s", "80", "--quiet"]);
+    let c = rusqlite::Connection::open(ws.join("catalog.sqlite")).unwrap();
+    let metrics: Vec<(String, serde_json::Value)> = c
+        .prepare("select scenario, metrics from runs order by id")
+        .unwrap()
+        .query_map([], |r| Ok((r.get(0)?, r.get::<_, String>(1)?)))
+        .unwrap()
+        .map(|r| {
+            let (s, m) = r.unwrap();
+            (s, serde_json::from_str(&m).unwrap())
+        })
+        .collect();
+    let (_, w) = &metrics[0];
+    assert!(
+        w.get("trace_rmse_kmh").is_none() && w.get("fuel_l_per_100km").is_none(),
+        "{w}"
+    );
+    assert!(w["headline_text"].as_str().unwrap().contains("0–80"), "{w}");
+    let (_, cr) = &metrics[1];
+    assert_eq!(
+        cr["fuel_l_per_100km"], cr["headline"]["cruise.fuel_l_per_100km"],
+        "{cr}"
+    );
 }
 
 #[test]

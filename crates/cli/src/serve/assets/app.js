@@ -330,8 +330,8 @@ async function pageResults() {
     <div class="row"><input type="text" id="filter" placeholder="filter: vehicle, cycle, status…" value="${esc(filter)}">
     <button id="cmp" disabled>Compare selected</button><span id="rmsg"></span></div>
     <table id="runs"></table></div>`;
-  const cols = [["id", "id"], ["vehicle", "vehicle"], ["scenario", "scenario"], ["cycle", "cycle / mission"], ["status", "status"], ["fuel", "l/100 km"], ["rmse", "RMSE km/h"], ["started_at", "started (UTC)"], ["source", "from"]];
-  const val = (r, k) => k === "fuel" ? r.metrics?.fuel_l_per_100km : k === "rmse" ? r.metrics?.trace_rmse_kmh : r[k];
+  const cols = [["id", "id"], ["vehicle", "vehicle"], ["scenario", "scenario"], ["cycle", "cycle / mission"], ["status", "status"], ["fuel", "l/100 km"], ["rmse", "RMSE km/h"], ["headline", "scenario result"], ["started_at", "started (UTC)"], ["source", "from"]];
+  const val = (r, k) => k === "fuel" ? r.metrics?.fuel_l_per_100km : k === "rmse" ? r.metrics?.trace_rmse_kmh : k === "headline" ? r.metrics?.headline_text ?? "" : r[k];
   const selected = new Set();
   const draw = () => {
     const f = filter.toLowerCase();
@@ -340,7 +340,7 @@ async function pageResults() {
     $("#runs").innerHTML = `<tr><th></th>${cols.map(([k, l]) => `<th class="sort" data-k="${k}">${esc(l)}${k === sortKey ? (desc ? " ▾" : " ▴") : ""}</th>`).join("")}<th></th></tr>` +
       rows.map((r) => `<tr data-id="${r.id}"><td><input type="checkbox" class="pick" value="${r.id}" ${selected.has(r.id) ? "checked" : ""} ${r.status === "done" ? "" : "disabled"}></td>
         <td><a href="#/results/${r.id}">${r.id}</a></td><td>${esc(r.vehicle)}</td><td>${esc(r.scenario)}</td><td>${esc(r.cycle)}</td>
-        <td class="status-${esc(r.status)}" title="${esc(r.message)}">${esc(r.status)}${r.metrics?.following && r.metrics.following !== "followed" ? ` (${esc(r.metrics.following.replace("_", " "))})` : ""}</td><td class="num">${fmt(val(r, "fuel"))}</td><td class="num">${fmt(val(r, "rmse"))}</td>
+        <td class="status-${esc(r.status)}" title="${esc(r.message)}">${esc(r.status)}${r.metrics?.following && r.metrics.following !== "followed" ? ` (${esc(r.metrics.following.replace("_", " "))})` : ""}</td><td class="num">${fmt(val(r, "fuel"))}</td><td class="num">${fmt(val(r, "rmse"))}</td><td>${esc(val(r, "headline"))}</td>
         <td>${esc(r.started_at.replace("T", " ").slice(0, 19))}</td><td>${esc(r.source)}</td>
         <td><button class="secondary del" data-id="${r.id}" ${r.status === "running" ? "disabled" : ""}>Delete</button></td></tr>`).join("");
     $("#cmp").disabled = selected.size < 2;

@@ -1,0 +1,360 @@
+//! `drivelab compare RUN…`: the summaries of runs side by side, one column per run.
+//!
+//! Rows are grouped (the run, fuel and CO₂, following the cycle, energy, shifts, then each
+//! scenario's own section and the settings), with the unit read from the key's suffix
+//! (`_kmh` → km/h, `energy_kwh.*` → kWh …). The table rounds to 4 significant digits and
+//! gives each run's difference to the first in %; `--format csv` and `--format json` give the
+//! full-precision values for other tools. What only describes how a run was computed — wall
+//! time, run id, file sizes, the raw operating-point histogram, every shift one by one — is
+//! left out unless `--all`.
+
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+use serde_json::Value;
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    /// Aligned text: rounded values and the difference to the first run.
+    Table,
+    /// group,key,unit, then one column per run (full precision).
+    Csv,
+    /// {"runs": […], "rows": [{"group", "key", "unit", "values"}]}.
+    Json,
+}
+
+/// Keys (dotted prefixes) that describe the computation, not the vehicle.
+const NOISE: &[&str] = &[
+    "wall_time_s",
+    "realtime_factor",
+    "run_id",
+    "files",
+    "operating_points",
+    "shifts.per_shift",
+    "sim_steps",
+];
+
+/// The group of a top-level key, in display order.
+fn group(key: &str) -> (usize, String) {
+    let head = key.split('.').next().unwrap_or(key);
+    let named = |i: usize, s: &str| (i, s.to_string());
+    match head {
+        "vehicle" | "cycle" | "scenario" | "duration_s" | "step_s" | "distance_km"
+        | "cycle_distance_km" | "distance_error_pct" | "average_speed_kmh" => named(0, "run"),
+        _ if head.starts_with("fuel") || head.starts_with("co2") => named(1, "fuel and CO2"),
+        "following" | "trace_rmse_kmh" | "trace_max_error_kmh" => named(2, "following"),
+        "energy_kwh" | "energy_residual_pct" => named(3, "energy"),
+        "shifts" | "gearshifts" | "gearshifts_per_100km" => named(4, "shifts"),
+        "settings" => named(9, "settings"),
+        _ if key.contains('.') => named(6, head),
+        _ => named(5, "other"),
+    }
+}
+
+/// The unit of a key, from its suffix.
+pub fn unit(key: &str) -> &'static str {
+    let last = key.rsplit('.').next().unwrap_or(key);
+    if key.starts_with("energy_kwh.") {
+        return "kWh";
+    }
+    for (suffix, u) in [
+        ("_l_per_100km", "l/100 km"),
+        ("_g_per_km", "g/km"),
+        ("_per_100km", "1/100 km"),
+        ("_kmh", "km/h"),
+        ("_mps2", "m/s²"),
+        ("_mps3", "m/s³"),
+        ("_mps", "m/s"),
+        ("_rpm", "rpm"),
+        ("_nm", "N·m"),
+        ("_kwh", "kWh"),
+        ("_kw", "kW"),
+        ("_w", "W"),
+        ("_j", "J"),
+        ("_kg", "kg"),
+        ("_km", "km"),
+        ("_m", "m"),
+        ("_pct", "%"),
+        ("_s", "s"),
+        ("_l", "l"),
+        ("_n", "N"),
+    ] {
+        if last.ends_with(suffix) {
+            return u;
+        }
+    }
+    ""
+}
+
+/// `x` to 4 significant digits, without trailing zeros.
+pub(crate) fn round4(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    if x.fract() == 0.0 && x.abs() < 1e9 {
+        return format!("{x}");
+    }
+    let mag = x.abs().log10().floor() as i32;
+    if !(-3..9).contains(&mag) {
+        return format!("{x:.3e}");
+    }
+    let decimals = (3 - mag).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+fn text(v: &Value) -> String {
+    match v {
+        Value::Null => "—".into(),
+        Value::String(s) => s.clone(),
+        Value::Number(n) => n.as_f64().map_or(n.to_string(), round4),
+        other => other.to_string(),
+    }
+}
+
+pub struct Row {
+    pub group: String,
+    pub key: String,
+    pub unit: &'static str,
+    pub values: Vec<Option<Value>>,
+}
+
+/// The rows of the runs' summaries, grouped, in each group in the first run's order.
+pub fn rows(summaries: &[Value], all: bool) -> Vec<Row> {
+    let flat: Vec<Vec<(String, Value)>> = summaries
+        .iter()
+        .map(|s| drivelab_report::flatten(s, ""))
+        .collect();
+    let mut keys: Vec<String> = Vec::new();
+    for f in &flat {
+        for (k, _) in f {
+            if !keys.contains(k) {
+                keys.push(k.clone());
+            }
+        }
+    }
+    let noise = |k: &str| {
+        NOISE
+            .iter()
+            .any(|n| k == *n || k.starts_with(&format!("{n}.")))
+    };
+    let mut rows: Vec<(usize, usize, Row)> = keys
+        .into_iter()
+        .enumerate()
+        .filter(|(_, k)| all || !noise(k))
+        .map(|(order, k)| {
+            let (g, name) = group(&k);
+            let values = flat
+                .iter()
+                .map(|f| f.iter().find(|(x, _)| *x == k).map(|(_, v)| v.clone()))
+                .collect();
+            (
+                g,
+                order,
+                Row {
+                    group: name,
+                    unit: unit(&k),
+                    key: k,
+                    values,
+                },
+            )
+        })
+        .collect();
+    rows.sort_by(|a, b| (a.0, &a.2.group, a.1).cmp(&(b.0, &b.2.group, b.1)));
+    rows.into_iter().map(|(_, _, r)| r).collect()
+}
+
+/// Column titles: each run's folder name, with its parent where names repeat.
+fn titles(runs: &[PathBuf]) -> Vec<String> {
+    let name = |p: &PathBuf| {
+        p.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("run")
+            .to_string()
+    };
+    runs.iter()
+        .map(|r| {
+            let n = name(r);
+            if runs.iter().filter(|o| name(o) == n).count() > 1 {
+                let parent = r
+                    .parent()
+                    .and_then(|p| p.file_name())
+                    .and_then(|p| p.to_str())
+                    .unwrap_or("");
+                format!("{parent}/{n}")
+            } else {
+                n
+            }
+        })
+        .collect()
+}
+
+/// The comparison of `runs` (folders with a summary.json) as `format` writes it.
+pub fn render(runs: &[PathBuf], summaries: &[Value], format: Format, all: bool) -> String {
+    let rows = rows(summaries, all);
+    let titles = titles(runs);
+    match format {
+        Format::Json => {
+            let rows: Vec<Value> = rows
+                .iter()
+                .map(|r| {
+                    serde_json::json!({
+                        "group": r.group, "key": r.key, "unit": r.unit,
+                        "values": r.values.iter().map(|v| v.clone().unwrap_or(Value::Null)).collect::<Vec<_>>(),
+                    })
+                })
+                .collect();
+            let mut s = serde_json::to_string_pretty(&serde_json::json!({
+                "runs": runs.iter().map(|r| r.display().to_string()).collect::<Vec<_>>(),
+                "rows": rows,
+            }))
+            .unwrap_or_default();
+            s.push('\n');
+            s
+        }
+        Format::Csv => {
+            let mut w = csv::Writer::from_writer(Vec::new());
+            let mut head = vec!["group".to_string(), "key".into(), "unit".into()];
+            head.extend(titles.iter().cloned());
+            let _ = w.write_record(&head);
+            for r in &rows {
+                let mut rec = vec![r.group.clone(), r.key.clone(), r.unit.to_string()];
+                rec.extend(r.values.iter().map(|v| match v {
+                    None | Some(Value::Null) => String::new(),
+                    Some(Value::String(s)) => s.clone(),
+                    Some(other) => other.to_string(),
+                }));
+                let _ = w.write_record(&rec);
+            }
+            String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+        }
+        Format::Table => {
+            let cells: Vec<Vec<String>> = rows
+                .iter()
+                .map(|r| {
+                    let base = r.values[0].as_ref().and_then(Value::as_f64);
+                    r.values
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| {
+                            let Some(v) = v else {
+                                return "—".to_string();
+                            };
+                            let t = text(v);
+                            match (i, base, v.as_f64()) {
+                                (0, ..) | (_, None, _) | (_, _, None) => t,
+                                (_, Some(b), Some(x)) if x == b => t,
+                                (_, Some(b), Some(x)) if b != 0.0 => {
+                                    format!("{t} ({:+.1} %)", 100.0 * (x - b) / b.abs())
+                                }
+                                (_, Some(b), Some(x)) => format!("{t} ({})", round4(x - b)),
+                            }
+                        })
+                        .collect()
+                })
+                .collect();
+            let kw = rows
+                .iter()
+                .map(|r| r.key.chars().count() + r.unit.chars().count() + 3)
+                .max()
+                .unwrap_or(0);
+            let widths: Vec<usize> = (0..titles.len())
+                .map(|i| {
+                    cells
+                        .iter()
+                        .map(|c| c[i].chars().count())
+                        .chain(std::iter::once(titles[i].chars().count()))
+                        .max()
+                        .unwrap_or(0)
+                        .min(40)
+                })
+                .collect();
+            let mut out = format!("{:kw$}", "");
+            for (t, w) in titles.iter().zip(&widths) {
+                out += &format!("  {t:>w$}");
+            }
+            out.push('\n');
+            let mut last_group = String::new();
+            for (r, c) in rows.iter().zip(&cells) {
+                if r.group != last_group {
+                    out += &format!("{}\n", r.group);
+                    last_group = r.group.clone();
+                }
+                let label = if r.unit.is_empty() {
+                    format!("  {}", r.key)
+                } else {
+                    format!("  {} [{}]", r.key, r.unit)
+                };
+                out += &format!("{label:kw$}");
+                for (cell, w) in c.iter().zip(&widths) {
+                    let cell: String = cell.chars().take(40).collect();
+                    out += &format!("  {cell:>w$}");
+                }
+                out.push('\n');
+            }
+            out
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rounds_to_four_significant_digits() {
+        assert_eq!(round4(63.05781234), "63.06");
+        assert_eq!(round4(0.0012346), "0.001235");
+        assert_eq!(round4(1807.2155), "1807");
+        assert_eq!(round4(2.5), "2.5");
+        assert_eq!(round4(60.0), "60");
+        assert_eq!(round4(3.2e-10), "3.200e-10");
+    }
+
+    #[test]
+    fn units_come_from_the_keys() {
+        assert_eq!(unit("fuel_l_per_100km"), "l/100 km");
+        assert_eq!(unit("energy_kwh.aero"), "kWh");
+        assert_eq!(unit("average_speed_kmh"), "km/h");
+        assert_eq!(unit("shifts.max_jerk_mps3"), "m/s³");
+        assert_eq!(unit("wot.t_0_80_s"), "s");
+        assert_eq!(unit("gearshifts"), "");
+    }
+
+    /// Groups in order, noise left out, the difference to the first run in %.
+    #[test]
+    fn a_table_groups_rounds_and_gives_the_difference() {
+        let a = serde_json::json!({"vehicle": "bus", "fuel_kg": 2.0, "wall_time_s": 0.2,
+            "energy_kwh": {"aero": 1.0}, "operating_points": {"time_share_pct": [1, 2]}, "wot": {"t_0_80_s": 26.8}});
+        let b = serde_json::json!({"vehicle": "bus", "fuel_kg": 2.5, "wall_time_s": 0.3,
+            "energy_kwh": {"aero": 1.0}, "operating_points": {"time_share_pct": [1, 2]}, "wot": {"t_0_80_s": 30.0}});
+        let runs = [PathBuf::from("x/a"), PathBuf::from("y/b")];
+        let t = render(&runs, &[a.clone(), b.clone()], Format::Table, false);
+        assert!(
+            !t.contains("wall_time") && !t.contains("operating_points"),
+            "{t}"
+        );
+        assert!(
+            t.contains("fuel_kg [kg]") && t.contains("2.5 (+25.0 %)"),
+            "{t}"
+        );
+        let run = t.find("\nrun").unwrap();
+        let fuel = t.find("fuel and CO2").unwrap();
+        let energy = t.find("\nenergy").unwrap();
+        let wot = t.find("\nwot").unwrap();
+        assert!(run < fuel && fuel < energy && energy < wot, "{t}");
+        let csv = render(&runs, &[a.clone(), b.clone()], Format::Csv, false);
+        assert!(csv.starts_with("group,key,unit,a,b\n"), "{csv}");
+        assert!(csv.contains("fuel and CO2,fuel_kg,kg,2.0,2.5"), "{csv}");
+        let j: Value = serde_json::from_str(&render(&runs, &[a, b], Format::Json, true)).unwrap();
+        assert!(j["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r["key"] == "wall_time_s"));
+    }
+}
