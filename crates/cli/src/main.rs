@@ -452,21 +452,40 @@ fn parse_override(s: &str) -> Result<(String, Override), Box<dyn std::error::Err
     Ok((name.to_string(), Override::TimeTable(tables.remove(0).1)))
 }
 
-/// Runs `sim` to the end with a progress bar once it takes longer than a second.
 /// Whether a long run draws its own progress bar (a sweep draws one over its variants
 /// instead).
 static RUN_BARS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
 
-fn run_with_bar(sim: Simulation) -> (RunResult, f64) {
-    let total = sim.total_steps();
+/// How far `sim` is, 0–1: a mission by the distance driven (its step budget is only a time
+/// limit), a cycle by its steps.
+fn progress(sim: &Simulation) -> f64 {
+    match sim.mission_progress() {
+        Some(_) => {
+            let (_, length) = sim.reference();
+            let driven = sim.vehicle.bus.get(sim.vehicle.distance_id());
+            if length > 0.0 {
+                (driven / length).clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        }
+        None => sim.steps() as f64 / sim.total_steps().max(1) as f64,
+    }
+}
+
+/// Steps `sim` to its end, with a progress bar (on a terminal) once it takes longer than a
+/// second; the wall time.
+fn step_with_bar(mut sim: Simulation) -> (Simulation, f64) {
+    const UNITS: u64 = 1000;
     let started = Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
-    let result = sim.run_with_progress(20_000, |f| {
+    while !sim.finished() {
+        sim.advance(20_000);
         if bar.is_none()
             && started.elapsed() > Duration::from_secs(1)
             && RUN_BARS.load(std::sync::atomic::Ordering::Relaxed)
         {
-            let b = indicatif::ProgressBar::new(total);
+            let b = indicatif::ProgressBar::new(UNITS).with_elapsed(started.elapsed());
             b.set_style(
                 indicatif::ProgressStyle::with_template(
                     "{bar:40} {percent:>3}%  {elapsed} elapsed, {eta} left",
@@ -476,14 +495,14 @@ fn run_with_bar(sim: Simulation) -> (RunResult, f64) {
             bar = Some(b);
         }
         if let Some(b) = &bar {
-            b.set_position((f * total as f64) as u64);
+            b.set_position((progress(&sim) * UNITS as f64) as u64);
         }
-    });
+    }
     let wall = started.elapsed().as_secs_f64();
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    (result, wall)
+    (sim, wall)
 }
 
 /// What a scenario run hands back: the run, its wall time, the cycle driven and the
@@ -527,11 +546,7 @@ fn step_watched(
                 }
             }
         }
-        None => {
-            while !sim.finished() {
-                sim.advance(100_000);
-            }
-        }
+        None => return Ok(step_with_bar(sim)),
     }
     Ok((sim, started.elapsed().as_secs_f64()))
 }
@@ -582,7 +597,10 @@ fn run_scenario(
             let cycle = cycle_csv::load_cycle(&a.cycle)?;
             let sim = Simulation::new(params, cycle.clone(), cfg)?;
             let (r, wall) = match watch {
-                None => run_with_bar(sim),
+                None => {
+                    let (sim, wall) = step_with_bar(sim);
+                    (sim.into_result(), wall)
+                }
                 Some(w) => {
                     let (sim, wall) = step_watched(sim, Some(w))?;
                     (sim.into_result(), wall)

@@ -56,7 +56,8 @@ pub struct SweepArgs {
     /// Workspace: the run catalog and the sweep's folder (sweeps/<name>/).
     #[arg(long, env = "DRIVELAB_WORKSPACE", default_value = "drivelab-out")]
     pub workspace: PathBuf,
-    /// Discard what an earlier sweep of another plan left in the study's folder.
+    /// Discard what an earlier sweep left in the study's folder (needed where its plan was
+    /// another) and run every variant again.
     #[arg(long)]
     pub fresh: bool,
     /// Do not print the table.
@@ -156,7 +157,9 @@ pub fn sweep(a: &SweepArgs) -> Result<(), Box<dyn std::error::Error>> {
         "variants": plans,
     });
     match std::fs::read_to_string(&plan_path) {
-        Ok(text) if serde_json::from_str::<serde_json::Value>(&text).ok() == Some(plan.clone()) => {}
+        Ok(text)
+            if !a.fresh
+                && serde_json::from_str::<serde_json::Value>(&text).ok() == Some(plan.clone()) => {}
         Ok(_) if !a.fresh => {
             return Err(format!(
                 "{}: holds a sweep of another plan (other variants or run); run with --fresh to discard it, or give the study another name",
