@@ -9,9 +9,10 @@
 use drivelab_io::study_file::Study;
 use drivelab_io::table_file::{Cells, Table};
 
-const W: f64 = 260.0;
+const W: f64 = 280.0;
 const H: f64 = 190.0;
-const PAD: f64 = 38.0;
+/// Room left of a plot for its axis labels (4 significant digits).
+const PAD: f64 = 56.0;
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -40,14 +41,7 @@ fn range(v: &[f64]) -> (f64, f64) {
 }
 
 fn fmt(x: f64) -> String {
-    if x.abs() >= 1e4 || (x != 0.0 && x.abs() < 1e-2) {
-        format!("{x:.3e}")
-    } else {
-        format!("{:.4}", x)
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .to_string()
-    }
+    crate::compare::round4(x)
 }
 
 /// Blue → red over `u` ∈ [0, 1].
