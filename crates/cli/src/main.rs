@@ -263,9 +263,14 @@ struct RunArgs {
     /// gradeability: acceleration a start must reach after lock-up, m/s².
     #[arg(long, default_value_t = 0.1)]
     min_accel_mps2: f64,
-    /// Model step in milliseconds.
-    #[arg(long, default_value_t = 1.0)]
-    step_ms: f64,
+    /// Solver: `forward` (the dynamic model at --step-ms 1) or `energy` (backward,
+    /// quasi-static, for fleet and declaration studies: --step-ms 1000 by default; drive
+    /// cycles and missions; every step is recorded).
+    #[arg(long, default_value = "forward", value_parser = ["forward", "energy"])]
+    mode: String,
+    /// Model step in milliseconds [default: 1; 1000 with --mode energy].
+    #[arg(long)]
+    step_ms: Option<f64>,
     /// Output folder [default: <workspace>/<vehicle>-<cycle>/].
     #[arg(long)]
     out: Option<PathBuf>,
@@ -303,6 +308,17 @@ struct RunArgs {
     quiet: bool,
 }
 
+impl RunArgs {
+    /// The model step, ms: as given, or the mode's default.
+    fn step_ms(&self) -> f64 {
+        self.step_ms.unwrap_or(if self.mode == "energy" {
+            drivelab_energy::DEFAULT_STEP_S * 1e3
+        } else {
+            1.0
+        })
+    }
+}
+
 impl Default for RunArgs {
     fn default() -> Self {
         Self {
@@ -321,7 +337,8 @@ impl Default for RunArgs {
             gear: 0,
             max_slip_s: 5.0,
             min_accel_mps2: 0.1,
-            step_ms: 1.0,
+            mode: "forward".into(),
+            step_ms: None,
             out: None,
             workspace: std::env::var_os("DRIVELAB_WORKSPACE")
                 .map(PathBuf::from)
@@ -558,6 +575,19 @@ fn run_scenario(
     watch: Watch,
 ) -> Result<ScenarioRun, Box<dyn std::error::Error>> {
     let started = Instant::now();
+    match (a.mode.as_str(), a.scenario.as_str()) {
+        ("forward", _) => {}
+        ("energy", "drive-cycle") => return run_energy(a, params, cfg),
+        ("energy", other) => {
+            return Err(format!(
+                "--mode energy drives cycles and missions (--scenario drive-cycle); `{other}` needs the forward model: leave out --mode energy (gradeability takes its limits from the quasi-static model in either mode)"
+            )
+            .into())
+        }
+        (other, _) => {
+            return Err(format!("mode `{other}`: expected `forward` or `energy`").into())
+        }
+    }
     let outcome = match a.scenario.as_str() {
         "drive-cycle" if a.mission.is_some() => {
             let mission = mission_csv::load_mission(a.mission.as_deref().unwrap_or_default())?;
@@ -686,6 +716,65 @@ fn run_scenario(
     })
 }
 
+/// A drive cycle or mission in the energy mode (`--mode energy`).
+fn run_energy(
+    a: &RunArgs,
+    params: &VehicleParams,
+    cfg: &RunConfig,
+) -> Result<ScenarioRun, Box<dyn std::error::Error>> {
+    if a.record.is_some() || !cfg.overrides.is_empty() {
+        return Err("--record and --override apply to the forward model: --mode energy records every signal it has at every step and has no bus to override".into());
+    }
+    let started = Instant::now();
+    if let Some(m) = a.mission.as_deref() {
+        let mission = mission_csv::load_mission(m)?;
+        let limits = mission_csv::truck_accel_limits()?;
+        let (name, km, stops) = (
+            mission.name.clone(),
+            mission.length() / 1000.0,
+            mission.stops(),
+        );
+        let er = drivelab_energy::run_mission(params, mission, limits, cfg.step_s)?;
+        let wall = started.elapsed().as_secs_f64();
+        let (done, served) = er.mission.unwrap_or((false, 0));
+        if !done {
+            return Err(format!("mission {name} not completed within its time limit ({served} of {stops} stops served): the vehicle cannot drive it").into());
+        }
+        let cycle =
+            drivelab_sim::DriveCycle::new(&name, vec![0.0, 1.0], vec![km * 1000.0; 2], vec![])?;
+        let section = serde_json::json!({ "name": name, "length_km": km, "stops": stops, "stops_served": served, "completed": done });
+        let outcome = Outcome {
+            name: "mission",
+            run: er.result.clone(),
+            cycle: cycle.clone(),
+            section,
+            also: vec![("energy_mode", serde_json::to_value(&er.report)?)],
+        };
+        return Ok(ScenarioRun {
+            result: er.result,
+            wall,
+            cycle,
+            outcome: Some(outcome),
+        });
+    }
+    let cycle = cycle_csv::load_cycle(&a.cycle)?;
+    let er = drivelab_energy::run_cycle(params, &cycle, cfg.step_s)?;
+    let wall = started.elapsed().as_secs_f64();
+    let outcome = Outcome {
+        name: "energy_mode",
+        run: er.result.clone(),
+        cycle: cycle.clone(),
+        section: serde_json::to_value(&er.report)?,
+        also: Vec::new(),
+    };
+    Ok(ScenarioRun {
+        result: er.result,
+        wall,
+        cycle,
+        outcome: Some(outcome),
+    })
+}
+
 /// Applies a scenario file's settings over the flags.
 fn with_scenario_file(a: &RunArgs) -> Result<RunArgs, Box<dyn std::error::Error>> {
     let mut a = a.clone();
@@ -709,10 +798,11 @@ fn apply_scenario(a: &mut RunArgs, f: scenario_file::ScenarioFile) {
         gear,
         max_slip_s,
         min_accel_mps2,
-        step_ms,
         vehicle,
-        cycle
+        cycle,
+        mode
     );
+    a.step_ms = f.step_ms.or(a.step_ms);
     a.mission = f.mission.or(a.mission.take());
     a.from_kmh = f.from_kmh.or(a.from_kmh);
     a.duration_s = f.duration_s.or(a.duration_s);
@@ -993,7 +1083,7 @@ pub(crate) fn run_settings(a: &RunArgs) -> serde_json::Value {
         "speed_kmh": a.speed_kmh, "grade_pct": a.grade_pct, "from_kmh": a.from_kmh,
         "to_kmh": a.to_kmh, "duration_s": a.duration_s, "pedal_pct": a.pedal_pct,
         "inputs": a.inputs, "gear": a.gear, "max_slip_s": a.max_slip_s,
-        "min_accel_mps2": a.min_accel_mps2, "step_ms": a.step_ms,
+        "min_accel_mps2": a.min_accel_mps2, "step_ms": a.step_ms(), "mode": a.mode,
         "record": a.record, "record_hz": a.record_hz, "payload_kg": a.payload_kg,
         "set": a.sets, "overrides": a.overrides, "faults": a.faults, "without_hybrid": a.without_hybrid,
     })
@@ -1032,7 +1122,7 @@ fn prepare(a: &RunArgs) -> Prepared {
         .map(|s| parse_override(s))
         .collect::<Result<Vec<_>, _>>()?;
     let mut cfg = RunConfig {
-        step_s: a.step_ms * 1e-3,
+        step_s: a.step_ms() * 1e-3,
         record_hz: a.record_hz,
         record,
         overrides,
@@ -1081,6 +1171,7 @@ fn finish_run(
     }
     let mut json = serde_json::to_value(&summary)?;
     json["scenario"] = serde_json::Value::String(a.scenario.clone());
+    json["mode"] = serde_json::Value::String(a.mode.clone());
     json["settings"] = serde_json::to_value(changes)?;
     if let Some(o) = &outcome {
         json[o.name] = o.section.clone();

@@ -245,6 +245,22 @@ const NO_LIMIT: f64 = 1.0e9;
 
 impl Tcu {
     fn decide(&self, gear: usize, w_in: f64, w_out: f64, locked: bool, load: f64) -> Option<usize> {
+        self.rule(gear, w_in, w_out, locked, load, self.since_shift)
+    }
+
+    /// The shift rules alone (module doc), as a function of what the controller measures:
+    /// the engaged gear (0 neutral), gearbox input and output speeds (rad/s), whether the
+    /// clutch is locked, the engine load `T/T_full-load` and the time since the last shift.
+    /// The gear to change to, if any. The energy mode takes its gears from here.
+    pub fn rule(
+        &self,
+        gear: usize,
+        w_in: f64,
+        w_out: f64,
+        locked: bool,
+        load: f64,
+        since_shift_s: f64,
+    ) -> Option<usize> {
         let n = self.ratios.len();
         if gear == 0 {
             return Some(self.start_gear);
@@ -255,7 +271,7 @@ impl Tcu {
             }
             return None;
         }
-        if self.since_shift < self.min_gap {
+        if since_shift_s < self.min_gap {
             return None;
         }
         let s = ((load - 0.5) * 2.0).clamp(0.0, 1.0);
@@ -267,6 +283,17 @@ impl Tcu {
             return Some(gear - 1);
         }
         None
+    }
+}
+
+impl Tcu {
+    /// The gear a start from rest uses.
+    pub fn start_gear(&self) -> usize {
+        self.start_gear
+    }
+    /// The upshift speed at full load, rad/s (the highest speed the rules let a gear reach).
+    pub fn full_load_upshift_radps(&self) -> f64 {
+        self.up + self.up_rise
     }
 }
 

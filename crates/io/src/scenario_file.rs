@@ -35,6 +35,8 @@ pub struct ScenarioFile {
     pub max_slip_s: Option<f64>,
     pub min_accel_mps2: Option<f64>,
     pub step_ms: Option<f64>,
+    /// `forward` or `energy`.
+    pub mode: Option<String>,
 }
 
 /// Reads a scenario file, resolving relative paths against its folder.

@@ -1,14 +1,19 @@
 //! Gradeability and startability.
 //!
-//! # Gradeability (closed form, per gear)
-//! In gear `g` at engine speed `ω` on the full-load curve the tractive force at the wheels is
+//! # Gradeability (per gear, from the quasi-static model)
+//! A vehicle with a stepped gearbox takes its limits from the energy mode's own steady-state
+//! model ([`drivelab_energy::limits`]): in each gear, over engine speed, the steepest grade
+//! where the engine is exactly at full load, with the same loss maps, retarder drag, CdA over
+//! speed and auxiliaries the simulation uses (a hand-derived tractive force that left the
+//! loss maps out read a loaded truck 1.8 grade points too optimistic in 1st).
+//!
+//! With a torque converter (which the energy mode does not model yet) the closed form holds:
+//! in gear `g` at engine speed `ω` on the full-load curve the tractive force at the wheels is
 //! `F(ω) = (T_max(ω) − T_aux(ω))·i_g·i_fd·η_g·η_fd / r − ½ρ·CdA·v²` with `v = ω·r/(i_g·i_fd)`.
 //! Steady climbing on angle `α` needs `F = m·g·(sin α + f·cos α)`, so with `tan φ = f`
 //! `α = asin(F / (m·g·√(1 + f²))) − φ` — the exact trigonometric form, reported as a grade
 //! `100·tan α` in %. Each gear's limit is the maximum over the full-load curve (scanned finely
-//! between its points).
-//!
-//! With a torque converter the input torque is the turbine's: at turbine speed `ω_t` the
+//! between its points). The input torque is the turbine's: at turbine speed `ω_t` the
 //! pump settles where the engine's full-load torque equals the pump torque,
 //! `T_max(ω_p) − T_aux(ω_p) = MP(ν)·(ω_p/ω_ref)²`, and the turbine gives `TR(ν)` times it —
 //! down to a standing start (`ν = 0`, stall). Where it is higher, the locked converter's
@@ -50,20 +55,24 @@ impl Default for Gradeability {
     }
 }
 
-/// One gear's climbing limit.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GearLimit {
-    pub gear: usize,
-    pub max_grade_pct: f64,
-    pub speed_kmh: f64,
-    pub engine_rpm: f64,
-}
+pub use drivelab_energy::limits::GearLimit;
 
 /// Speed the vehicle must pass for a converter start to count as launched, m/s.
 const LAUNCH_SPEED_MPS: f64 = 1.0;
 
-/// The steepest steady grade per gear, from the tractive force.
+/// The steepest steady grade per gear: from the quasi-static model for a stepped gearbox,
+/// from the closed form with a torque converter (module doc).
 pub fn max_grades(v: &Vehicle) -> Vec<GearLimit> {
+    if v.params.clutch.is_some() {
+        if let Ok(l) = drivelab_energy::limits::max_grades(&v.params) {
+            return l;
+        }
+    }
+    closed_form_max_grades(v)
+}
+
+/// The closed-form limits (module doc).
+fn closed_form_max_grades(v: &Vehicle) -> Vec<GearLimit> {
     let c = v.chassis();
     let r = v.wheel_radius();
     let (m, g, f) = (c.mass_kg, c.gravity, c.rolling_coeff);

@@ -34,6 +34,36 @@ pub const STUCK_S: f64 = 30.0;
 pub struct FollowMonitor {
     target: SignalId,
     speed: SignalId,
+    stats: FollowStats,
+}
+
+impl FollowMonitor {
+    /// A monitor for a vehicle with a target speed on its bus (`mission`: distance-based).
+    pub fn connect(r: &Registry, mission: bool) -> Option<Self> {
+        Some(Self {
+            target: r.lookup("Cycle_TargetSpeed_kmh").ok()?,
+            speed: r.lookup("Vehicle_Speed_kmh").ok()?,
+            stats: FollowStats::new(mission),
+        })
+    }
+
+    /// Looks at the bus after the step that ended at `t`.
+    #[inline]
+    pub fn sample(&mut self, bus: &Bus, t: f64) {
+        self.stats
+            .observe(t, bus.get(self.target), bus.get(self.speed));
+    }
+
+    /// The verdict and the figures.
+    pub fn finish(&self) -> Following {
+        self.stats.finish()
+    }
+}
+
+/// The speed error's statistics and the verdict's evidence, from target and actual speeds
+/// (km/h) after each step — the same rules whichever solver produced them.
+#[derive(Debug, Clone)]
+pub struct FollowStats {
     n: u64,
     sum_sq: f64,
     max_abs: f64,
@@ -47,12 +77,10 @@ pub struct FollowMonitor {
     longest_stuck: (f64, f64),
 }
 
-impl FollowMonitor {
-    /// A monitor for a vehicle with a target speed on its bus (`mission`: distance-based).
-    pub fn connect(r: &Registry, mission: bool) -> Option<Self> {
-        Some(Self {
-            target: r.lookup("Cycle_TargetSpeed_kmh").ok()?,
-            speed: r.lookup("Vehicle_Speed_kmh").ok()?,
+impl FollowStats {
+    /// Empty statistics (`mission`: distance-based).
+    pub fn new(mission: bool) -> Self {
+        Self {
             n: 0,
             sum_sq: 0.0,
             max_abs: 0.0,
@@ -63,13 +91,12 @@ impl FollowMonitor {
             mission,
             stuck_since: None,
             longest_stuck: (0.0, 0.0),
-        })
+        }
     }
 
-    /// Looks at the bus after the step that ended at `t`.
+    /// Takes the target and actual speed (km/h) after the step that ended at `t`.
     #[inline]
-    pub fn sample(&mut self, bus: &Bus, t: f64) {
-        let (target, v) = (bus.get(self.target), bus.get(self.speed));
+    pub fn observe(&mut self, t: f64, target: f64, v: f64) {
         let e = v - target;
         self.n += 1;
         self.sum_sq += e * e;

@@ -525,7 +525,7 @@ async fn start_run(State(s): S, body: Bytes) -> ApiResult {
             a.to_kmh = x;
         }
         if let Some(x) = st.step_ms {
-            a.step_ms = x;
+            a.step_ms = Some(x);
         }
         if let Some(x) = st.record_hz {
             a.record_hz = x;
@@ -550,7 +550,7 @@ async fn start_run(State(s): S, body: Bytes) -> ApiResult {
                     "vehicle": r.vehicle, "scenario": a.scenario, "cycle": a.cycle,
                     "mission": a.mission, "speed": r.speed, "speed_kmh": a.speed_kmh,
                     "grade_pct": a.grade_pct, "from_kmh": a.from_kmh, "to_kmh": a.to_kmh,
-                    "duration_s": a.duration_s, "step_ms": a.step_ms, "record_hz": a.record_hz,
+                    "duration_s": a.duration_s, "step_ms": a.step_ms(), "record_hz": a.record_hz,
                     "payload_kg": a.payload_kg, "set": a.sets,
                 }),
                 dir: &s.workspace.join("runs"),

@@ -1,0 +1,511 @@
+//! One quasi-static step of a conventional powertrain, solved backwards from the road.
+//!
+//! # The step
+//! Over a step of `h` seconds the vehicle goes from `v₀` to `v₁` at a constant acceleration
+//! `a = (v₁ − v₀)/h`; every force and torque is taken at the mid-step speed `v_m = (v₀ + v₁)/2`.
+//! From the road back to the crankshaft:
+//! ```text
+//!   T_wheel = (m·a + F_aero(v_m) + F_roll(v_m) + m·g·sin α)·r + J_w·(ω_w1 − ω_w0)/h
+//!   T_axle  = T_wheel/(i_fd·η_fd)   (T_wheel/i_fd·η_fd when the wheels drive)   | or a loss map:
+//!             T_axle = T_wheel/i_fd + L_fd(ω_p, T_axle)
+//!   T_prop  = T_axle + T_ret,drag(ω_p)                       (a secondary retarder's drag)
+//!   T_in    = T_prop/(i_g·η_g) (…·η_g)  | T_prop/i_g + L_g(ω_in, T_in)  + a primary retarder's drag
+//!   T_cl    = T_in + (J_g + J_disc)·(ω_in1 − ω_in0)/h
+//!   T_e     = T_cl + T_aux(ω_e,m) + J_e·(ω_e1 − ω_e0)/h
+//! ```
+//! with the same component models as the forward mode ([`drivelab_models`]): chassis
+//! (CdA over speed, cross wind), wheels, final drive and gear efficiencies or loss maps,
+//! retarder drag and capacity, auxiliaries, engine full load, friction and fuel map. A loss
+//! map indexed by its input torque is solved by fixed-point iteration (three passes; its slope
+//! is a few per cent), and evaluated forwards directly.
+//!
+//! # The clutch
+//! * **locked** when the gearbox input turns at idle speed or faster at the end of the step:
+//!   the engine turns with it;
+//! * **slipping** below that, while the road needs drive: the engine turns at the driver's
+//!   clutch-engagement speed (`driver.clutch_engage_start_rpm`, at least idle) and the clutch
+//!   dissipates `T_cl·(ω_e,m − ω_in,m)·h`;
+//! * **open** below that when the road needs none (braking to a stop) and at a standstill:
+//!   the engine idles and carries its auxiliaries.
+//!
+//! # Braking
+//! A road that needs less torque than the engine's drag with fuel cut (`−T_fr`) is braked:
+//! the engine motors at `−T_fr`, the chain is evaluated forwards from it, a secondary
+//! retarder with a braking capacity takes what is left first and the service brakes the rest
+//! (as the forward mode's brake blending does).
+//!
+//! # Energy
+//! Every work term uses the mid-step speed of the shaft it acts on, so each step's balance
+//! closes to rounding: `W_engine = W_aux + W_clutch + W_gearbox + W_axle + W_retarder +
+//! W_brakes + W_aero + W_roll + W_grade + ΔE_kin`. A gear change makes the speeds of the engine
+//! and gearbox input jump between steps (the quasi-static shift is instantaneous): the jump in
+//! their kinetic energy is a **synchronisation** — a downshift's spin-up is engine work (with
+//! its fuel), an upshift's slow-down is dissipated in the clutch.
+//!
+//! **Key decision:** the step is a pure function of the previous step's rotational state and
+//! the step's end speed; the time loop ([`crate::run`]) finds the end speed where the engine
+//! is at its limit or the brakes at theirs, and the gear by the shift controller's own rules.
+
+use drivelab_controls::tcu::Tcu;
+use drivelab_core::units::{MetersPerSecond, NewtonMeters, RadPerSec, RPM_TO_RADPS};
+use drivelab_core::CoreError;
+use drivelab_models::auxiliaries::Auxiliaries;
+use drivelab_models::brakes::Brakes;
+use drivelab_models::chassis::{grade_angle, Chassis};
+use drivelab_models::engine::Engine;
+use drivelab_models::final_drive::FinalDrive;
+use drivelab_models::gearbox::Gearbox;
+use drivelab_models::retarder::{Retarder, RetarderPosition};
+use drivelab_sim::vehicle::Transmission;
+use drivelab_sim::VehicleParams;
+
+/// Fixed-point passes for a loss map indexed by its input torque.
+const LOSS_PASSES: usize = 3;
+
+/// The clutch over a step (the values the forward mode's `Clutch_State_1` takes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClutchState {
+    Open = 0,
+    Slipping = 1,
+    Locked = 2,
+}
+
+/// What a step hands to the next: the speeds and inertia of the engine side at its end.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RotState {
+    /// Engine speed, rad/s.
+    pub w_engine: f64,
+    /// Gearbox input speed, rad/s.
+    pub w_input: f64,
+    /// Inertia on the gearbox input (the engaged gear's and the clutch disc's), kg·m².
+    pub j_input: f64,
+}
+
+/// One solved step: the operating point and the energies over it (J).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Point {
+    pub gear: usize,
+    pub clutch: u8,
+    /// Vehicle speed at the end of the step, m/s.
+    pub v1: f64,
+    /// Engine speed at mid-step, rad/s, and its net flywheel torque, N·m.
+    pub w_engine: f64,
+    pub t_engine: f64,
+    /// Full-load and friction torque at that speed.
+    pub t_max: f64,
+    pub t_friction: f64,
+    /// `T_e − T_max` without the synchronisation torque (> 0: beyond full load), N·m.
+    pub excess_nm: f64,
+    /// Brake torque needed beyond the service brakes' capacity, N·m at the wheels (> 0: the
+    /// vehicle cannot be held to the asked speed).
+    pub brake_short_nm: f64,
+    /// Fuel flow, kg/s.
+    pub fuel_kgps: f64,
+    /// Engine load `T_e/T_max` (the shift rules' input).
+    pub load: f64,
+    /// Gearbox input and output speed at the end of the step, rad/s.
+    pub w_in1: f64,
+    pub w_out1: f64,
+    pub t_aux: f64,
+    /// Service-brake torque at the wheels, N·m.
+    pub t_brakes: f64,
+    pub engine_pos: f64,
+    pub engine_neg: f64,
+    pub aux: f64,
+    pub clutch_loss: f64,
+    pub gearbox: f64,
+    pub final_drive: f64,
+    pub retarder: f64,
+    pub brakes: f64,
+    pub aero: f64,
+    pub rolling: f64,
+    pub grade: f64,
+    /// Kinetic energy of the vehicle and every rotating part at the end of the step.
+    pub kinetic: f64,
+    pub rot: RotState,
+}
+
+/// The road over one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Road {
+    pub sin: f64,
+    pub cos: f64,
+}
+
+impl Road {
+    pub fn from_grade_pct(g: f64) -> Self {
+        let a = grade_angle(g);
+        Self {
+            sin: a.sin(),
+            cos: a.cos(),
+        }
+    }
+}
+
+/// A conventional vehicle's components as the energy mode uses them.
+#[derive(Debug, Clone)]
+pub struct Powertrain {
+    pub engine: Engine,
+    idle: f64,
+    slip_speed: f64,
+    j_engine: f64,
+    pub gearbox: Gearbox,
+    j_disc: f64,
+    fd: FinalDrive,
+    pub chassis: Chassis,
+    pub radius: f64,
+    j_wheels: f64,
+    aux: Auxiliaries,
+    retarder: Option<Retarder>,
+    brakes: Brakes,
+    pub tcu: Tcu,
+}
+
+/// What the energy mode cannot drive yet, said as such.
+fn unsupported(what: &str) -> CoreError {
+    CoreError::param(
+        "--mode energy",
+        what.to_string(),
+        "a conventional vehicle with a stepped gearbox (the energy mode does not model hybrids or torque converters yet: run it with --mode forward)",
+    )
+}
+
+impl Powertrain {
+    /// Builds the models of `p` (validated as the forward mode validates them).
+    pub fn new(p: &VehicleParams) -> Result<Self, CoreError> {
+        if p.hybrid.is_some() || p.electric_machine.is_some() || p.battery.is_some() {
+            return Err(unsupported(&format!("{} is a hybrid", p.name)));
+        }
+        let (clutch, gearbox, tcu) = match p.transmission()? {
+            Transmission::Stepped {
+                clutch,
+                gearbox,
+                tcu,
+            } => (clutch, gearbox, tcu),
+            Transmission::Automatic { .. } => {
+                return Err(unsupported(&format!(
+                    "{} has a torque converter and an automatic gearbox",
+                    p.name
+                )))
+            }
+        };
+        let engine = p.engine.build()?;
+        let gearbox = gearbox.build()?;
+        let clutch = clutch.build()?;
+        let idle = engine.idle_speed.0;
+        let driver = &p.driver;
+        let tcu = tcu.build(
+            &(1..=gearbox.gears())
+                .map(|g| gearbox.ratio(g))
+                .collect::<Vec<_>>(),
+            p.engine.idle_speed_rpm,
+        )?;
+        Ok(Self {
+            idle,
+            slip_speed: (driver.clutch_engage_start_rpm * RPM_TO_RADPS).max(idle),
+            j_engine: engine.inertia.0,
+            engine,
+            gearbox,
+            j_disc: clutch.disc_inertia.0,
+            fd: p.final_drive.build()?,
+            chassis: p.chassis.build()?,
+            radius: p.wheels.build()?.radius_m,
+            j_wheels: p.wheels.inertia_kgm2,
+            aux: p.auxiliaries.build()?,
+            retarder: p.retarder.as_ref().map(|r| r.build()).transpose()?,
+            brakes: p.brakes.build()?,
+            tcu,
+        })
+    }
+
+    /// Idle speed, rad/s.
+    pub fn idle(&self) -> f64 {
+        self.idle
+    }
+
+    /// Overall ratio of gear `g` and the final drive.
+    #[inline]
+    pub fn total_ratio(&self, g: usize) -> f64 {
+        self.gearbox.ratio(g) * self.fd.ratio
+    }
+
+    /// The rotational state of an engine idling with the clutch open in gear `g` at rest.
+    pub fn idling(&self, g: usize) -> RotState {
+        RotState {
+            w_engine: self.idle,
+            w_input: 0.0,
+            j_input: self.gearbox.inertia(g).0 + self.j_disc,
+        }
+    }
+
+    /// Kinetic energy of the engine side in a rotational state.
+    #[inline]
+    fn rot_energy(&self, r: &RotState) -> f64 {
+        0.5 * self.j_engine * r.w_engine * r.w_engine + 0.5 * r.j_input * r.w_input * r.w_input
+    }
+
+    /// Axle input torque for a wheel torque (backwards).
+    #[inline]
+    fn axle_back(&self, t_w: f64, w_p: f64) -> f64 {
+        let fd = &self.fd;
+        match &fd.loss_map {
+            Some(m) => {
+                let base = t_w / fd.ratio;
+                let mut t = base;
+                for _ in 0..LOSS_PASSES {
+                    t = base + m.loss(w_p, t);
+                }
+                t
+            }
+            None if t_w >= 0.0 => t_w / (fd.ratio * fd.efficiency),
+            None => t_w * fd.efficiency / fd.ratio,
+        }
+    }
+
+    /// Wheel torque from an axle input torque (forwards).
+    #[inline]
+    fn axle_fwd(&self, t_a: f64, w_p: f64) -> f64 {
+        let fd = &self.fd;
+        match &fd.loss_map {
+            Some(m) => (t_a - m.loss(w_p, t_a)) * fd.ratio,
+            None if t_a >= 0.0 => t_a * fd.ratio * fd.efficiency,
+            None => t_a * fd.ratio / fd.efficiency,
+        }
+    }
+
+    /// Gearbox input torque for an output torque in gear `g` (backwards).
+    #[inline]
+    fn gear_back(&self, g: usize, t_out: f64, w_in: f64) -> f64 {
+        let gb = &self.gearbox;
+        let i = gb.ratio(g);
+        if gb.has_loss_maps() {
+            let base = t_out / i;
+            let mut t = base;
+            for _ in 0..LOSS_PASSES {
+                t = base + gb.loss(g, w_in, t);
+            }
+            t
+        } else if t_out >= 0.0 {
+            t_out / (i * gb.efficiency(g))
+        } else {
+            t_out * gb.efficiency(g) / i
+        }
+    }
+
+    /// Gearbox output torque from an input torque in gear `g` (forwards).
+    #[inline]
+    fn gear_fwd(&self, g: usize, t_in: f64, w_in: f64) -> f64 {
+        let gb = &self.gearbox;
+        let i = gb.ratio(g);
+        if gb.has_loss_maps() {
+            (t_in - gb.loss(g, w_in, t_in)) * i
+        } else if t_in >= 0.0 {
+            t_in * i * gb.efficiency(g)
+        } else {
+            t_in * i / gb.efficiency(g)
+        }
+    }
+
+    /// Drag of a retarder at `pos` on a shaft turning at `w`.
+    #[inline]
+    fn retarder_drag(&self, pos: RetarderPosition, w: f64) -> f64 {
+        match &self.retarder {
+            Some(r) if r.position == pos => r.loss_on_shaft(w),
+            _ => 0.0,
+        }
+    }
+
+    /// Solves the step from `v0` to `v1` in gear `g` (≥ 1) after the rotational state `prev`.
+    pub fn step(&self, g: usize, v0: f64, v1: f64, h: f64, road: Road, prev: &RotState) -> Point {
+        let c = &self.chassis;
+        let r = self.radius;
+        let vm = 0.5 * (v0 + v1);
+        let f_aero = c.aero_force(MetersPerSecond(vm)).0;
+        let f_roll = if vm > 0.0 {
+            c.rolling_force_cos(MetersPerSecond(vm), road.cos).0
+        } else {
+            0.0
+        };
+        let f_grade = c.grade_force_sin(road.sin).0;
+        let (ww0, ww1) = (v0 / r, v1 / r);
+        let wwm = 0.5 * (ww0 + ww1);
+        let mut p = Point {
+            gear: g,
+            v1,
+            ..Point::default()
+        };
+        let ke_road = 0.5 * c.mass_kg * v1 * v1 + 0.5 * self.j_wheels * ww1 * ww1;
+        let j_input = self.gearbox.inertia(g).0 + self.j_disc;
+        if v0 <= 0.0 && v1 <= 0.0 {
+            // Standing: held by the brakes (no work), the engine idling, the clutch open.
+            let start = RotState {
+                w_engine: prev.w_engine,
+                w_input: 0.0,
+                j_input,
+            };
+            let end = RotState {
+                w_engine: self.idle,
+                ..start
+            };
+            p.kinetic = ke_road + self.rot_energy(&end);
+            p.rot = end;
+            self.engine(&mut p, prev, &start, &end, 0.0, h);
+            return p;
+        }
+        p.aero = f_aero * vm * h;
+        p.rolling = f_roll * vm * h;
+        p.grade = f_grade * vm * h;
+        let t_wheel = (c.mass_kg * (v1 - v0) / h + f_aero + f_roll + f_grade) * r
+            + self.j_wheels * (ww1 - ww0) / h;
+        let fdr = self.fd.ratio;
+        let (wp0, wp1) = (ww0 * fdr, ww1 * fdr);
+        let wpm = 0.5 * (wp0 + wp1);
+        let i = self.gearbox.ratio(g);
+        let (wi0, wi1) = (wp0 * i, wp1 * i);
+        let wim = 0.5 * (wi0 + wi1);
+        p.w_in1 = wi1;
+        p.w_out1 = wp1;
+        // Backwards to the clutch.
+        let t_axle = self.axle_back(t_wheel, wpm);
+        let drag_sec = self.retarder_drag(RetarderPosition::Secondary, wpm);
+        let t_prop = t_axle + drag_sec;
+        let drag_pri = self.retarder_drag(RetarderPosition::Primary, wim);
+        let t_gb_in = self.gear_back(g, t_prop, wim);
+        let alpha_in = (wi1 - wi0) / h;
+        let mut t_cl = t_gb_in + drag_pri + j_input * alpha_in;
+        let state = if wi1 >= self.idle {
+            ClutchState::Locked
+        } else if t_cl > 0.0 {
+            ClutchState::Slipping
+        } else {
+            ClutchState::Open
+        };
+        p.clutch = state as u8;
+        let (we0, we1) = match state {
+            ClutchState::Locked => (wi0, wi1),
+            ClutchState::Slipping => (prev.w_engine, self.slip_speed),
+            ClutchState::Open => (prev.w_engine, self.idle),
+        };
+        let start = RotState {
+            w_engine: we0,
+            w_input: wi0,
+            j_input,
+        };
+        let end = RotState {
+            w_engine: we1,
+            w_input: wi1,
+            j_input,
+        };
+        p.kinetic = ke_road + self.rot_energy(&end);
+        p.rot = end;
+        let wem = 0.5 * (we0 + we1);
+        let t_aux = self.aux.torque(RadPerSec(wem)).0;
+        let t_fr = self.engine.friction(RadPerSec(wem)).0;
+        let j_e_torque = self.j_engine * (we1 - we0) / h;
+        let braking = state == ClutchState::Open || t_cl + t_aux + j_e_torque < -t_fr;
+        if braking {
+            // The clutch gives what the engine gives with fuel cut (nothing when open); the
+            // chain forwards from there, retarder and brakes take what the road needs beyond.
+            if state != ClutchState::Open {
+                t_cl = -t_fr - t_aux - j_e_torque;
+            } else {
+                t_cl = 0.0;
+            }
+            let t_gb = t_cl - j_input * alpha_in - drag_pri;
+            self.forward_to_wheels(&mut p, g, t_gb, wim, wpm, wwm, t_wheel, h);
+            p.gearbox = (t_gb * wim - self.gear_fwd(g, t_gb, wim) * wpm) * h;
+            p.retarder += drag_pri * wim * h;
+        } else {
+            p.gearbox = (t_gb_in * wim - t_prop * wpm) * h;
+            p.final_drive = (t_axle * wpm - t_wheel * wwm) * h;
+            p.retarder = (drag_sec * wpm + drag_pri * wim) * h;
+        }
+        p.clutch_loss = t_cl * (wem - wim) * h;
+        self.engine(&mut p, prev, &start, &end, t_cl, h);
+        p
+    }
+
+    /// The engine over the step from `start` to `end` delivering `t_cl` into the clutch:
+    /// its torque, limits, fuel and work, and the synchronisation with `prev`.
+    fn engine(
+        &self,
+        p: &mut Point,
+        prev: &RotState,
+        start: &RotState,
+        end: &RotState,
+        t_cl: f64,
+        h: f64,
+    ) {
+        let (we0, we1) = (start.w_engine, end.w_engine);
+        let wem = 0.5 * (we0 + we1);
+        let w = RadPerSec(wem);
+        let t_aux = self.aux.torque(w).0;
+        let t_max = self.engine.max_torque(w).0;
+        let t_fr = self.engine.friction(w).0;
+        let mut t_e = t_cl + t_aux + self.j_engine * (we1 - we0) / h;
+        p.excess_nm = t_e - t_max;
+        // A gear change's jump in speed: a spin-up is the engine's work, a slow-down the
+        // clutch's loss.
+        let sync = self.rot_energy(start) - self.rot_energy(prev);
+        if sync > 0.0 && wem > 0.0 {
+            t_e += sync / (wem * h);
+        } else if sync < 0.0 {
+            p.clutch_loss -= sync;
+        }
+        p.w_engine = wem;
+        p.t_engine = t_e;
+        p.t_aux = t_aux;
+        p.aux = t_aux * wem * h;
+        p.t_max = t_max;
+        p.t_friction = t_fr;
+        p.load = if t_max > 0.0 { t_e / t_max } else { 1.0 };
+        p.fuel_kgps = if t_e > -t_fr + 1e-9 {
+            self.engine.fuel_rate(w, NewtonMeters(t_e)).0
+        } else {
+            0.0
+        };
+        let work = t_e * wem * h;
+        if work >= 0.0 {
+            p.engine_pos = work;
+        } else {
+            p.engine_neg = -work;
+        }
+    }
+
+    /// Evaluates the chain forwards from a gearbox input torque `t_gb` (after a primary
+    /// retarder) to the wheels and brakes what the road needs beyond it: a secondary
+    /// retarder's capacity first, then the service brakes.
+    #[allow(clippy::too_many_arguments)]
+    fn forward_to_wheels(
+        &self,
+        p: &mut Point,
+        g: usize,
+        t_gb: f64,
+        wim: f64,
+        wpm: f64,
+        wwm: f64,
+        t_wheel: f64,
+        h: f64,
+    ) {
+        let t_prop = self.gear_fwd(g, t_gb, wim);
+        let drag_sec = self.retarder_drag(RetarderPosition::Secondary, wpm);
+        let mut t_axle = t_prop - drag_sec;
+        let mut retarding = 0.0;
+        if let Some(rt) = &self.retarder {
+            if rt.position == RetarderPosition::Secondary {
+                let cap = rt.capacity_on_shaft(wpm);
+                let need = t_axle - self.axle_back(t_wheel, wpm);
+                retarding = need.clamp(0.0, cap);
+                t_axle -= retarding;
+            }
+        }
+        let t_w_drv = self.axle_fwd(t_axle, wpm);
+        let brake = (t_w_drv - t_wheel).max(0.0);
+        let cap = self.brakes.max_torque.0;
+        p.brake_short_nm = (brake - cap).max(0.0);
+        p.t_brakes = brake.min(cap);
+        p.brakes = brake * wwm * h;
+        p.retarder = (drag_sec + retarding) * wpm * h;
+        p.final_drive = (t_axle * wpm - t_w_drv * wwm) * h;
+    }
+}
