@@ -176,12 +176,13 @@ enum Command {
     },
     /// Convert another tool's vehicle description into a drivelab vehicle file.
     #[command(
-        after_help = "Examples:\n  drivelab import vecto \"data/vecto-source/generic/40t Long Haul Truck/40t_Long_Haul_Truck.vecto\" -o truck.toml\n  drivelab import vecto job.vecto --mission regional_delivery --payload-kg 12900 -o truck.toml"
+        after_help = "Examples:\n  drivelab import vecto \"data/vecto-source/generic/40t Long Haul Truck/40t_Long_Haul_Truck.vecto\" -o truck.toml\n  drivelab import vecto job.vecto --mission regional_delivery --payload-kg 12900 -o truck.toml\n  drivelab import fastsim data/fastsim-source/2012_Ford_Fusion.yaml -o fusion.toml"
     )]
     Import {
         /// Source format.
         format: ImportFormat,
-        /// The job file (.vecto) with its component files beside it.
+        /// The job file (.vecto) with its component files beside it, or the FASTSim vehicle
+        /// file (.yaml).
         job: PathBuf,
         /// The vehicle file to write (TOML).
         #[arg(short, long)]
@@ -203,6 +204,8 @@ enum Command {
 enum ImportFormat {
     /// VECTO job file and its component files (.vveh, .veng, .vgbx, .vfld, .vmap, .vtlm …).
     Vecto,
+    /// FASTSim 3 vehicle file (.yaml): conventional vehicles.
+    Fastsim,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -216,7 +219,7 @@ enum ListWhat {
 
 #[derive(Args, Clone)]
 struct RunArgs {
-    /// Preset name or vehicle file (TOML).
+    /// Preset name, vehicle file (TOML), VECTO job (.vecto) or FASTSim vehicle (.yaml).
     #[arg(long, default_value = "city-bus")]
     vehicle: String,
     /// Scenario: drive-cycle, wot, stall, gradeability, cruise, coastdown, scripted.
@@ -400,6 +403,14 @@ fn main() -> ExitCode {
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Report { runs, out } => report(&runs, out),
         Command::Check { vehicle } => check(&vehicle),
+        Command::Import {
+            format: ImportFormat::Fastsim,
+            job,
+            out,
+            mission,
+            payload_kg,
+            name,
+        } => import_fastsim(&job, &out, mission.is_some() || payload_kg.is_some(), name),
         Command::Import {
             format: ImportFormat::Vecto,
             job,
@@ -1632,7 +1643,12 @@ fn load_vehicle(
         };
         (base, loaded)
     } else {
-        let base = vehicle_file::load_vehicle(vehicle)?;
+        let ext = path.extension().and_then(|e| e.to_str());
+        let base = if matches!(ext, Some("yaml" | "yml")) {
+            drivelab_io::fastsim::import_file(path, None)?.params
+        } else {
+            vehicle_file::load_vehicle(vehicle)?
+        };
         let mut p = base.clone();
         if let Some(kg) = payload_kg {
             p.chassis.payload_kg = kg;
@@ -1664,6 +1680,31 @@ fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions
         imp.params.gear_ratios()?.len(),
         imp.params.chassis.mass_kg,
         imp.params.chassis.payload_kg,
+        out.display()
+    );
+    Ok(())
+}
+
+fn import_fastsim(
+    file: &std::path::Path,
+    out: &std::path::Path,
+    mission_flags: bool,
+    name: Option<String>,
+) -> Res {
+    if mission_flags {
+        return Err("--mission and --payload-kg apply to VECTO jobs; a FASTSim vehicle file carries its total mass (change it with `run --set chassis.mass_kg=…`)".into());
+    }
+    let imp = drivelab_io::fastsim::import_file(file, name.as_deref())?;
+    let text = imp.to_toml(&file.display().to_string())?;
+    results::write_atomic(out, |w| w.write_all(text.as_bytes()))?;
+    for n in &imp.notes {
+        println!("  {n}");
+    }
+    println!(
+        "{}: {} ({:.0} kg) → {}",
+        file.display(),
+        imp.params.name,
+        imp.params.chassis.mass_kg,
         out.display()
     );
     Ok(())

@@ -108,19 +108,21 @@ fn scenario_files_and_sweeps_take_the_mode() {
     let ws = dir.path().join("ws");
     let o = drivelab(&ws).arg("sweep").arg(&study).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows: Vec<csv::StringRecord> =
-        csv::Reader::from_path(ws.join("sweeps/payload/table.csv"))
-            .unwrap()
-            .records()
-            .map(|r| r.unwrap())
-            .collect();
+    let rows: Vec<csv::StringRecord> = csv::Reader::from_path(ws.join("sweeps/payload/table.csv"))
+        .unwrap()
+        .records()
+        .map(|r| r.unwrap())
+        .collect();
     let h = csv::Reader::from_path(ws.join("sweeps/payload/table.csv"))
         .unwrap()
         .headers()
         .unwrap()
         .clone();
     let col = |n: &str| h.iter().position(|x| x == n).unwrap();
-    let fuel: Vec<f64> = rows.iter().map(|r| r[col("fuel_kg")].parse().unwrap()).collect();
+    let fuel: Vec<f64> = rows
+        .iter()
+        .map(|r| r[col("fuel_kg")].parse().unwrap())
+        .collect();
     assert!(fuel[0] < fuel[1] && fuel[1] < fuel[2], "{fuel:?}");
     for k in 0..3 {
         let p = ws.join(format!("sweeps/payload/runs/{k:04}/summary.json"));
@@ -134,7 +136,11 @@ fn scenario_files_and_sweeps_take_the_mode() {
 fn what_the_energy_mode_cannot_do_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    refused(d, &["--mode", "energy", "--scenario", "wot"], &["wot", "forward"]);
+    refused(
+        d,
+        &["--mode", "energy", "--scenario", "wot"],
+        &["wot", "forward"],
+    );
     refused(
         d,
         &["--mode", "energy", "--vehicle", "hybrid-truck"],
@@ -145,10 +151,18 @@ fn what_the_energy_mode_cannot_do_is_refused() {
         &["--mode", "energy", "--vehicle", "city-bus-at"],
         &["torque converter"],
     );
-    refused(d, &["--mode", "energy", "--step-ms", "0"], &["step_ms", "1 to 10000 ms"]);
+    refused(
+        d,
+        &["--mode", "energy", "--step-ms", "0"],
+        &["step_ms", "1 to 10000 ms"],
+    );
     refused(d, &["--mode", "energy", "--record", "all"], &["--record"]);
     refused(d, &["--mode", "fast"], &["fast", "energy"]);
     let f = d.join("bad.toml");
     std::fs::write(&f, "scenario = \"drive-cycle\"\nmode = \"fast\"\n").unwrap();
-    refused(d, &["--scenario-file", f.to_str().unwrap()], &["fast", "forward", "energy"]);
+    refused(
+        d,
+        &["--scenario-file", f.to_str().unwrap()],
+        &["fast", "forward", "energy"],
+    );
 }

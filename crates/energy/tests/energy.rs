@@ -292,3 +292,24 @@ fn grade_sweep_never_fails_in_either_mode() {
         assert!(!f.status.is_empty());
     }
 }
+
+/// FASTSim 3.1.0's own figures for its 2012 Ford Fusion (`SimDrive.walk()`, recorded from
+/// `fastsim==3.1.0`; `tests/energy/fastsim_compare.py` runs FASTSim itself in CI): fuel, kg.
+const FASTSIM_FUSION_FUEL_KG: [(&str, f64); 2] = [("udds", 0.6086), ("hwfet", 0.6131)];
+
+#[test]
+fn the_imported_fastsim_fusion_burns_what_fastsim_says() {
+    let text = include_str!("../../../data/fastsim-source/2012_Ford_Fusion.yaml");
+    let p = drivelab_io::fastsim::import_str(text, "2012_Ford_Fusion.yaml", None)
+        .unwrap()
+        .params;
+    for (cycle, fastsim) in FASTSIM_FUSION_FUEL_KG {
+        let c = cycle_csv::load_cycle(cycle).unwrap();
+        let r = run_cycle(&p, &c, 1.0).unwrap().result;
+        let m = r.trace.column("Engine_FuelMass_kg").unwrap();
+        let d = 100.0 * (m[m.len() - 1] / fastsim - 1.0);
+        assert!(d.abs() <= 3.0, "{cycle}: {d:+.2} % from FASTSim");
+        let (res, _) = residual_pct(&r);
+        assert!(res <= 1e-6);
+    }
+}

@@ -13,6 +13,7 @@ pub mod cycle_csv;
 pub mod embedded;
 pub mod engine_cycle_csv;
 pub mod error;
+pub mod fastsim;
 pub mod mission_csv;
 pub mod results;
 pub mod scenario_file;
