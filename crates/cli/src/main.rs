@@ -1668,11 +1668,7 @@ fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions
         }
     }
     let imp = import_job(job, &opt)?;
-    let text = imp.to_toml(&job.display().to_string())?;
-    results::write_atomic(out, |w| w.write_all(text.as_bytes()))?;
-    for n in &imp.notes {
-        println!("  {n}");
-    }
+    write_import(out, &imp.to_toml(&job.display().to_string())?, &imp.notes)?;
     println!(
         "{}: {} ({} gears, {:.0} kg + {:.0} kg payload) → {}",
         job.display(),
@@ -1682,6 +1678,15 @@ fn import_vecto(job: &std::path::Path, out: &std::path::Path, opt: ImportOptions
         imp.params.chassis.payload_kg,
         out.display()
     );
+    Ok(())
+}
+
+/// Writes an imported vehicle file atomically and lists what the import did.
+fn write_import(out: &std::path::Path, text: &str, notes: &[String]) -> Res {
+    results::write_atomic(out, |w| w.write_all(text.as_bytes()))?;
+    for n in notes {
+        println!("  {n}");
+    }
     Ok(())
 }
 
@@ -1695,11 +1700,7 @@ fn import_fastsim(
         return Err("--mission and --payload-kg apply to VECTO jobs; a FASTSim vehicle file carries its total mass (change it with `run --set chassis.mass_kg=…`)".into());
     }
     let imp = drivelab_io::fastsim::import_file(file, name.as_deref())?;
-    let text = imp.to_toml(&file.display().to_string())?;
-    results::write_atomic(out, |w| w.write_all(text.as_bytes()))?;
-    for n in &imp.notes {
-        println!("  {n}");
-    }
+    write_import(out, &imp.to_toml(&file.display().to_string())?, &imp.notes)?;
     println!(
         "{}: {} ({:.0} kg) → {}",
         file.display(),

@@ -451,17 +451,13 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
 impl Imported {
     /// The vehicle file: the source, its licence and every conversion, then the parameters.
     pub fn to_toml(&self, source: &str) -> Result<String, IoError> {
-        let mut out = format!(
-            "# drivelab vehicle imported from a FASTSim 3 vehicle file: {source}\n# `drivelab import fastsim` wrote this file. FASTSim's vehicle files are (c) Alliance for\n# Energy Innovation, LLC, licensed under the Apache License 2.0. Units are in the key names.\n# What the import did ([dl]: drivelab's choice where FASTSim declares nothing):\n"
-        );
-        for n in &self.notes {
-            out.push_str("#   ");
-            out.push_str(n);
-            out.push('\n');
-        }
-        out.push('\n');
-        out.push_str(&crate::vehicle_file::to_toml(&self.params)?);
-        Ok(out)
+        crate::vehicle_file::to_toml_with_notes(
+            &format!(
+                "# drivelab vehicle imported from a FASTSim 3 vehicle file: {source}\n# `drivelab import fastsim` wrote this file. FASTSim's vehicle files are (c) Alliance for\n# Energy Innovation, LLC, licensed under the Apache License 2.0. Units are in the key names.\n# What the import did ([dl]: drivelab's choice where FASTSim declares nothing):\n"
+            ),
+            &self.notes,
+            &self.params,
+        )
     }
 }
 

@@ -113,6 +113,24 @@ pub fn find_field_line(text: &str, path: &str) -> Option<usize> {
 /// Writes vehicle parameters as TOML text (used for round trips and new vehicle files): one
 /// `[table]` per component, curves as inline arrays, maps one row per line. Reading it back
 /// gives the same parameters bit for bit (floats are written in their shortest exact form).
+/// An imported vehicle's file: the comment block `header` (its lines, `# `-prefixed as given),
+/// then one `#   ` line per conversion or choice in `notes`, then the parameters.
+pub fn to_toml_with_notes(
+    header: &str,
+    notes: &[String],
+    p: &VehicleParams,
+) -> Result<String, IoError> {
+    let mut out = header.to_string();
+    for n in notes {
+        out.push_str("#   ");
+        out.push_str(n);
+        out.push('\n');
+    }
+    out.push('\n');
+    out.push_str(&to_toml(p)?);
+    Ok(out)
+}
+
 pub fn to_toml(p: &VehicleParams) -> Result<String, IoError> {
     let value = toml::Table::try_from(p).map_err(|e| IoError::content("vehicle", e.to_string()))?;
     let mut out = String::new();

@@ -797,17 +797,13 @@ impl Imported {
     /// The vehicle file: a comment block with the source, licence and every conversion and
     /// choice, then the parameters (reading it back gives the same parameters, bit for bit).
     pub fn to_toml(&self, source: &str) -> Result<String, IoError> {
-        let mut out = format!(
-            "# drivelab vehicle imported from VECTO input data: {source}\n# `drivelab import vecto` wrote this file. VECTO data are (c) European Union, licensed under the\n# EUPL (the licence text is beside the source files). Units are in the key names.\n# What the import did ([dl]: drivelab's choice where VECTO declares nothing):\n"
-        );
-        for n in &self.notes {
-            out.push_str("#   ");
-            out.push_str(n);
-            out.push('\n');
-        }
-        out.push('\n');
-        out.push_str(&crate::vehicle_file::to_toml(&self.params)?);
-        Ok(out)
+        crate::vehicle_file::to_toml_with_notes(
+            &format!(
+                "# drivelab vehicle imported from VECTO input data: {source}\n# `drivelab import vecto` wrote this file. VECTO data are (c) European Union, licensed under the\n# EUPL (the licence text is beside the source files). Units are in the key names.\n# What the import did ([dl]: drivelab's choice where VECTO declares nothing):\n"
+            ),
+            &self.notes,
+            &self.params,
+        )
     }
 }
 
