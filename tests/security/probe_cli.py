@@ -73,6 +73,27 @@ for what, path in [("missing", os.path.join(work, "missing.csv")), ("a folder", 
     case(f"--cycle {what}", ["run", "--quiet", "--cycle", path])
     case(f"--vehicle {what}", ["run", "--quiet", "--cycle", short, "--vehicle", path])
 case("--cycle and --mission", run + ["--mission", "urban_delivery"])
+# The energy mode: bad steps, scenarios it does not drive, grades far beyond any road.
+energy = run + ["--mode", "energy"]
+for v in ["0", "-1", "1e-9", "1e9", "nan", "inf", "20000"]:
+    case(f"--mode energy --step-ms {v}", energy + ["--step-ms", v])
+for extra in [["--scenario", "wot"], ["--record", "all"], ["--override", "Road_Grade_pct=2"],
+              ["--vehicle", "hybrid-truck"], ["--vehicle", "city-bus-at"], ["--mission", "long_haul", "--vehicle", "long-haul-40t"]]:
+    case(f"--mode energy {' '.join(extra)}", energy + extra)
+case("--mode fast", run + ["--mode", "fast"])
+for g in ["60", "-60", "1e6", "nan"]:
+    steep = f(f"steep{g}.csv", f"time_s,speed_kmh,grade_pct\n0,0,{g}\n20,40,{g}\n60,40,{g}\n")
+    case(f"--mode energy grade {g} %", ["run", "--quiet", "--mode", "energy", "--cycle", steep])
+# FASTSim vehicle files that are not what they claim.
+FUSION = open(os.path.join(ROOT, "data/fastsim-source/2012_Ford_Fusion.yaml")).read()
+for name, text in {
+    "HEV": FUSION.replace("  Conv:", "  HEV:", 1), "no mass": FUSION.replace("mass_kilograms: 1644.2724500334996", "mass_kilograms: ~"),
+    "negative power": FUSION.replace("pwr_out_max_watts: 130500.0", "pwr_out_max_watts: -1.0", 1),
+    "efficiency 0": FUSION.replace("- 0.1\n", "- 0.0\n", 1), "truncated": FUSION[: len(FUSION) // 3], "not yaml": "{{{[",
+}.items():
+    path = f(re.sub(r"\W", "_", name) + ".yaml", text)
+    case(f"fastsim: {name}", ["import", "fastsim", path, "-o", os.path.join(work, "imported.toml")])
+    case(f"fastsim run: {name}", run + ["--mode", "energy", "--vehicle", path])
 # Drive cycles.
 for name, text in {
     "empty": "", "header only": "time_s,speed_kmh\n", "one row": "time_s,speed_kmh\n0,0\n",
