@@ -7,11 +7,16 @@ energy terms that differ most, and the time each run took (its model core, summa
 
 prints a Markdown table (the README's); with --check, exits 1 when a case is outside its
 tolerance (2 % on smooth cycles and missions, 4 % in stop-and-go).
-"""
-import json, os, subprocess, sys, tempfile
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
+A second table holds the P2 hybrid truck. Its fuel is corrected to no net change in the
+battery's stored energy at the run's own mean engine efficiency,
+`m_f·(1 + ΔE_stored/W_engine,+)`, and held to 10 %: the quasi-static hybrid controller starts
+and stops the engine within a step and regenerates through shifts, where the forward one
+takes its start, sync and clutch-closing phases and does not regenerate during a shift.
+"""
+import sys, tempfile
+
+import drivelab_cli
 
 # (vehicle, --cycle or --mission, name, kind, tolerance %)
 CASES = [
@@ -27,20 +32,29 @@ CASES = [
     ("long-haul-40t", "--mission", "regional_delivery", "smooth", None),
 ]
 
+# The P2 hybrid: (vehicle, flag, name, tolerance % on the charge-corrected fuel)
+HYBRID_CASES = [
+    ("hybrid-truck", "--cycle", "cbd_truck", 10.0),
+    ("hybrid-truck", "--cycle", "manhattan_bus", 10.0),
+    ("hybrid-truck", "--cycle", "hd_udds", 10.0),
+    ("hybrid-truck", "--cycle", "orange_county_bus", 10.0),
+    ("hybrid-truck", "--cycle", "wvu_interstate", 10.0),
+    ("hybrid-truck", "--mission", "urban_delivery", 10.0),
+    ("hybrid-truck", "--mission", "regional_delivery", 10.0),
+]
+
+
+def corrected(s):
+    """Fuel corrected to no net change in stored energy, kg."""
+    return s["fuel_kg"] * (1.0 + s["battery_delta_e_kwh"] / s["energy_kwh"]["engine_positive"])
+
 
 def run(binary, work, args, mode):
-    out = os.path.join(work, "-".join(a.strip("-") for a in args) + "-" + mode)
-    cmd = [binary, "run", "--quiet", "--workspace", os.path.join(work, "ws"), "--out", out,
-           "--mode", mode] + args
-    subprocess.run(cmd, check=True, cwd=ROOT, stderr=subprocess.DEVNULL)
-    with open(os.path.join(out, "summary.json")) as f:
-        return json.load(f)
+    return drivelab_cli.run(binary, work, args, mode, "-".join(a.strip("-") for a in args) + "-" + mode)
 
 
 def main():
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    check = "--check" in sys.argv
-    binary = os.path.abspath(args[0] if args else os.path.join(ROOT, "target/release/drivelab"))
+    binary, check = drivelab_cli.arguments()
     print("| vehicle | cycle / mission | kind | fuel forward (kg) | fuel energy (kg) | Δ fuel | brakes fwd / energy (kWh) | clutch fwd / energy (kWh) | core time fwd / energy |")
     print("|---|---|---|---|---|---|---|---|---|")
     bad = []
@@ -60,6 +74,28 @@ def main():
                     bad.append(f"{vehicle} {name} {s['mode']}: residual {s['energy_residual_pct']} %")
             if tol is not None and abs(d) > tol:
                 bad.append(f"{vehicle} {name}: {d:+.2f} % beyond {tol} %")
+        print()
+        print("| vehicle | cycle / mission | fuel forward (kg) | fuel energy (kg) | charge-corrected fwd / energy (kg) | Δ corrected | ΔSOC fwd / energy (%-points) | engine off fwd / energy | brakes fwd / energy (kWh) | trace RMSE fwd / energy (km/h) | core time fwd / energy |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        for vehicle, flag, name, tol in HYBRID_CASES:
+            a = ["--vehicle", vehicle, flag, name]
+            f = run(binary, work, a, "forward")
+            e = run(binary, work, a, "energy")
+            cf, ce = corrected(f), corrected(e)
+            d = 100.0 * (ce - cf) / cf
+            print(f"| {vehicle} | {name} | {f['fuel_kg']:.3f} | {e['fuel_kg']:.3f} | {cf:.3f} / {ce:.3f} | "
+                  f"{d:+.2f} % | {f['soc_delta_pct']:+.2f} / {e['soc_delta_pct']:+.2f} | "
+                  f"{f['engine_off_pct']:.0f} % / {e['engine_off_pct']:.0f} % | "
+                  f"{f['energy_kwh']['brakes']:.2f} / {e['energy_kwh']['brakes']:.2f} | "
+                  f"{f['trace_rmse_kmh']:.2f} / {e['trace_rmse_kmh']:.2f} | "
+                  f"{f['wall_time_s'] * 1e3:.0f} ms / {e['wall_time_s'] * 1e3:.2f} ms |")
+            # The forward hybrid's balance closes within a fraction of a watt-hour a run (its
+            # starter draws at the start-of-step speed; the engine component's doc).
+            for s, lim in ((f, 1e-5), (e, 1e-6)):
+                if s["energy_residual_pct"] > lim:
+                    bad.append(f"{vehicle} {name} {s['mode']}: residual {s['energy_residual_pct']} %")
+            if abs(d) > tol:
+                bad.append(f"{vehicle} {name}: charge-corrected {d:+.2f} % beyond {tol} %")
     for b in bad:
         print("FAIL", b, file=sys.stderr)
     if check and bad:

@@ -14,10 +14,12 @@ file has DFCO off, so it burns fuel for them), and the launch clutch slip and th
 inertia at shifts that FASTSim does not model. --check exits 1 unless the energy mode is
 within 3 % of FASTSim (as shipped) on both cycles.
 """
-import csv, json, os, subprocess, sys, tempfile, time, warnings
+import csv, os, subprocess, sys, tempfile, time, warnings
 
 import fastsim as fsim
 import yaml
+
+import drivelab_cli
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -58,12 +60,8 @@ def fastsim_run(cycle, dfco):
 
 
 def drivelab_run(binary, work, vehicle, cycle, mode):
-    out = os.path.join(work, f"{cycle}-{mode}")
-    subprocess.run([binary, "run", "--quiet", "--workspace", os.path.join(work, "ws"),
-                    "--vehicle", vehicle, "--cycle", cycle, "--mode", mode, "--out", out],
-                   check=True, cwd=ROOT, stderr=subprocess.DEVNULL)
-    with open(os.path.join(out, "summary.json")) as f:
-        s = json.load(f)
+    s = drivelab_cli.run(binary, work, ["--vehicle", vehicle, "--cycle", cycle], mode,
+                         f"{cycle}-{mode}")
     e = s["energy_kwh"]
     r = {
         "fuel_kg": s["fuel_kg"],
@@ -116,9 +114,7 @@ def interp(xs, ys, x):
 
 
 def main():
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    check = "--check" in sys.argv
-    binary = os.path.abspath(args[0] if args else os.path.join(ROOT, "target/release/drivelab"))
+    binary, check = drivelab_cli.arguments()
     bad = []
     with tempfile.TemporaryDirectory() as work:
         toml = os.path.join(work, "fusion.toml")

@@ -84,6 +84,8 @@ case("--mode fast", run + ["--mode", "fast"])
 for g in ["60", "-60", "1e6", "nan"]:
     steep = f(f"steep{g}.csv", f"time_s,speed_kmh,grade_pct\n0,0,{g}\n20,40,{g}\n60,40,{g}\n")
     case(f"--mode energy grade {g} %", ["run", "--quiet", "--mode", "energy", "--cycle", steep])
+    case(f"--mode energy hybrid grade {g} %",
+         ["run", "--quiet", "--mode", "energy", "--vehicle", "hybrid-truck", "--cycle", steep])
 # FASTSim vehicle files that are not what they claim.
 FUSION = open(os.path.join(ROOT, "data/fastsim-source/2012_Ford_Fusion.yaml")).read()
 for name, text in {

@@ -68,6 +68,27 @@ fn a_cycle_in_energy_mode_has_the_forward_modes_summary() {
     assert_eq!(h["sim_steps"], 1200);
 }
 
+/// A P2 hybrid: the forward mode's summary keys, its hybrid statistics among them, from the
+/// quasi-static solver, and a balance that closes over engine, machine and battery.
+#[test]
+fn a_hybrid_in_energy_mode_has_the_forward_modes_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = ["--vehicle", "hybrid-truck", "--cycle", "cbd_truck"];
+    let e = summary(dir.path(), &[&args[..], &["--mode", "energy"]].concat());
+    let f = summary(dir.path(), &args);
+    for k in f.as_object().unwrap().keys() {
+        assert!(e.get(k).is_some(), "energy mode summary lacks `{k}`");
+    }
+    for k in f["energy_kwh"].as_object().unwrap().keys() {
+        assert!(e["energy_kwh"].get(k).is_some(), "energy_kwh.{k}");
+    }
+    assert!(e["energy_residual_pct"].as_f64().unwrap() < 1e-6);
+    for k in ["soc_final_pct", "engine_starts", "electric_drive_pct"] {
+        assert!(e[k].as_f64().unwrap() > 0.0, "{k}: {}", e[k]);
+    }
+    assert!(e["energy_kwh"]["battery_losses"].as_f64().unwrap() > 0.0);
+}
+
 #[test]
 fn a_mission_in_energy_mode_is_driven_to_its_end() {
     let dir = tempfile::tempdir().unwrap();
@@ -140,11 +161,6 @@ fn what_the_energy_mode_cannot_do_is_refused() {
         d,
         &["--mode", "energy", "--scenario", "wot"],
         &["wot", "forward"],
-    );
-    refused(
-        d,
-        &["--mode", "energy", "--vehicle", "hybrid-truck"],
-        &["hybrid", "--mode forward"],
     );
     refused(
         d,

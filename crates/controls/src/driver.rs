@@ -63,6 +63,24 @@ pub struct DriverParams {
 }
 
 impl DriverParams {
+    /// The driver an importer writes for an engine idling at `idle_rpm` (VECTO, FASTSim): the
+    /// speed loop's gains of drivelab's presets, clutch engagement from 50 rpm above idle to
+    /// `full_above_idle_rpm` above it, and from `start_full_pedal_rpm` at full accelerator.
+    pub fn imported(idle_rpm: f64, full_above_idle_rpm: f64, start_full_pedal_rpm: f64) -> Self {
+        Self {
+            rate_hz: 100.0,
+            kp_per_mps: 0.4,
+            ki_per_m: 0.3,
+            kff_per_mps2: 0.3,
+            brake_gain: 0.3,
+            stop_speed_mps: 0.3,
+            hold_brake_pct: 30.0,
+            clutch_engage_start_rpm: idle_rpm + 50.0,
+            clutch_engage_full_rpm: idle_rpm + full_above_idle_rpm,
+            clutch_engage_start_full_pedal_rpm: start_full_pedal_rpm,
+        }
+    }
+
     /// Validates into a runtime driver.
     pub fn build(&self) -> Result<Driver, CoreError> {
         check_min("driver.kp_per_mps", self.kp_per_mps, 0.0, false)?;

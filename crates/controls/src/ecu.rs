@@ -140,6 +140,15 @@ pub struct Ecu {
 }
 
 impl EcuParams {
+    /// Idle-governor gains (`idle_kp_nm_per_rpm`, `idle_ki_nm_per_rpm_s`) for an engine of
+    /// `inertia_kgm2`: the city bus's 2 N·m/rpm and 20 N·m/(rpm·s) at its 2.1 kg·m², scaled by
+    /// inertia (the same closed-loop bandwidth), to three decimals.
+    pub fn idle_gains_for_inertia(inertia_kgm2: f64) -> (f64, f64) {
+        let j = inertia_kgm2 / 2.1;
+        let round3 = |x: f64| (x * 1000.0).round() / 1000.0;
+        (round3(2.0 * j), round3(20.0 * j))
+    }
+
     /// Validates into a runtime ECU.
     pub fn build(&self) -> Result<Ecu, CoreError> {
         check_min("ecu.idle_speed_rpm", self.idle_speed_rpm, 0.0, false)?;

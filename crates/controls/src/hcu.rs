@@ -326,6 +326,48 @@ impl HybridParams {
     }
 }
 
+impl HybridParams {
+    /// Whether electric drive is possible at `v_kmh`, `soc_pct` for a `demand` against the
+    /// machine's `limit` (both at the gearbox input, N·m) in gear `gear` (0: neutral). Staying
+    /// electric (`stay`): within the limits; going electric again: with margins (4 km/h,
+    /// 2 %-SOC, 40 % of the torque), so the engine does not start and stop in a loop.
+    pub fn electric_ok(
+        &self,
+        stay: bool,
+        v_kmh: f64,
+        soc_pct: f64,
+        demand: f64,
+        limit: f64,
+        gear: usize,
+    ) -> bool {
+        let (dv, ds, share) = if stay {
+            (0.0, 0.0, 1.0)
+        } else {
+            (4.0, 2.0, 0.6)
+        };
+        v_kmh < self.ev_max_speed_kmh - dv
+            && soc_pct > self.ev_min_soc_pct + ds
+            && demand <= limit * share
+            && (gear > 0 || v_kmh < 1.0)
+    }
+
+    /// Whether a running engine may stop (hybrid → electric, outside a shift): it has run
+    /// `engine_min_on_s`, the battery is above `ev_min_soc_pct`, and electric drive is possible
+    /// with margins (`electric_ok`), or the driver brakes, or the vehicle stands.
+    pub fn may_stop_engine(
+        &self,
+        on_time: f64,
+        soc_pct: f64,
+        electric_ok: bool,
+        braking: bool,
+        v_kmh: f64,
+    ) -> bool {
+        on_time >= self.engine_min_on_s
+            && soc_pct > self.ev_min_soc_pct
+            && (electric_ok || braking || v_kmh < 0.5)
+    }
+}
+
 /// What one HCU decision writes.
 #[derive(Debug, Clone, Copy, Default)]
 struct Out {
@@ -402,6 +444,39 @@ impl Hcu {
         best.1
     }
 
+    /// The hybrid-mode split: machine torque at the gearbox input for a net demand `t_dem`
+    /// there (engine speed `w`, machine speed `w_m`, `to_m` machine torque per N·m at the
+    /// gearbox input), before the clamp to `[lo, hi]`, at state of charge `soc_pct`.
+    pub fn split(
+        &self,
+        t_dem: f64,
+        (w, w_m, to_m): (f64, f64, f64),
+        (lo, hi): (f64, f64),
+        soc_pct: f64,
+    ) -> f64 {
+        let p = &self.p;
+        match p.strategy {
+            Strategy::RuleBased => {
+                let p_cs = (p.charge_power_w_per_pct * (p.soc_target_pct - soc_pct))
+                    .clamp(-p.max_charge_power_w, p.max_charge_power_w);
+                let tmax = self.plant.engine.max_torque(RadPerSec(w)).0;
+                // Assist only while the battery is above the band's floor.
+                let assist = if soc_pct > p.soc_low_pct {
+                    (t_dem - p.assist_load * tmax).max(0.0)
+                } else {
+                    0.0
+                };
+                -p_cs / w.max(1.0) + assist
+            }
+            Strategy::Ecms => self.ecms(t_dem, (w, w_m, to_m), (lo, hi), soc_pct * 0.01),
+        }
+    }
+
+    /// The parameters it was built from.
+    pub fn params(&self) -> &HybridParams {
+        &self.p
+    }
+
     fn decide(&mut self, x: &[f64; 17], h: f64) -> Out {
         let [pedal, ecu_req, brake_w, tcu_clutch, sync, limit, w_e, running, w_in, gear, v, soc_pct, p_dis, p_chg, w_m, mot, gen] =
             *x;
@@ -425,19 +500,7 @@ impl Hcu {
         };
         let ev_limit = mot * from_m * p.ev_max_torque_share;
         let soc = soc_pct;
-        // Staying electric: within the limits; going electric again: with margins (4 km/h,
-        // 2 %-SOC, 40 % of the torque), so the engine does not start and stop in a loop.
-        let ev_ok = |stay: bool| {
-            let (dv, ds, share) = if stay {
-                (0.0, 0.0, 1.0)
-            } else {
-                (4.0, 2.0, 0.6)
-            };
-            v_kmh < p.ev_max_speed_kmh - dv
-                && soc > p.ev_min_soc_pct + ds
-                && ev_demand <= ev_limit * share
-                && (g > 0 || v_kmh < 1.0)
-        };
+        let ev_ok = |stay: bool| p.electric_ok(stay, v_kmh, soc, ev_demand, ev_limit, g);
         let braking = brake_w > 0.0 && pedal <= 0.0;
         // Mode transitions.
         self.mode = match self.mode {
@@ -476,10 +539,8 @@ impl Hcu {
                 }
             }
             Mode::Hybrid
-                if self.on_time >= p.engine_min_on_s
-                    && !shifting
-                    && soc > p.ev_min_soc_pct
-                    && (ev_ok(false) || braking || v_kmh < 0.5) =>
+                if !shifting
+                    && p.may_stop_engine(self.on_time, soc, ev_ok(false), braking, v_kmh) =>
             {
                 Mode::Electric
             }
@@ -541,23 +602,7 @@ impl Hcu {
                 o.engine = ecu_req;
                 if !shifting && ecu_req > 0.0 && running && k_e > 0.0 {
                     let fr = self.plant.engine.friction(RadPerSec(w_e)).0;
-                    let t_dem = ecu_req - fr;
-                    let t_m = match p.strategy {
-                        Strategy::RuleBased => {
-                            let w = w_e.max(1.0);
-                            let p_cs = (p.charge_power_w_per_pct * (p.soc_target_pct - soc))
-                                .clamp(-p.max_charge_power_w, p.max_charge_power_w);
-                            let tmax = self.plant.engine.max_torque(RadPerSec(w_e)).0;
-                            // Assist only while the battery is above the band's floor.
-                            let assist = if soc > p.soc_low_pct {
-                                (t_dem - p.assist_load * tmax).max(0.0)
-                            } else {
-                                0.0
-                            };
-                            -p_cs / w + assist
-                        }
-                        Strategy::Ecms => self.ecms(t_dem, (w_e, w_m, to_m), (lo, hi), soc * 0.01),
-                    };
+                    let t_m = self.split(ecu_req - fr, (w_e, w_m, to_m), (lo, hi), soc);
                     t_in = t_m.clamp(lo.min(0.0), hi.max(0.0));
                     // The engine takes the rest of the demand; what it cannot, the machine
                     // does not ask for.

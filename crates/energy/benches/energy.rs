@@ -15,6 +15,11 @@ fn bench(c: &mut Criterion) {
     c.bench_function("energy/city-bus/udds (1369 steps of 1 s)", |b| {
         b.iter(|| run_cycle(&bus, &udds, 1.0).unwrap())
     });
+    let hybrid = vehicle_file::load_vehicle("hybrid-truck").unwrap();
+    let cbd = cycle_csv::load_cycle("cbd_truck").unwrap();
+    c.bench_function("energy/hybrid-truck/cbd_truck (850 steps of 1 s)", |b| {
+        b.iter(|| run_cycle(&hybrid, &cbd, 1.0).unwrap())
+    });
     let truck = vehicle_file::load_vehicle("long-haul-40t").unwrap();
     let long_haul = mission_csv::load_mission("long_haul").unwrap();
     let limits = mission_csv::truck_accel_limits().unwrap();

@@ -12,6 +12,8 @@
 //! * [`run`] — the time loop over a cycle or a VECTO mission, gears by the shift
 //!   controller's own rules, the vehicle at its limit where it cannot follow (it falls behind,
 //!   and the report says where and by how much);
+//! * [`hybrid`] — a P2 hybrid's machine, battery and the hybrid controller's rules (electric
+//!   drive, the rule-based or ECMS split, regenerative braking);
 //! * [`limits`] — gradeability per gear from the same steady-state model.
 //!
 //! A run returns the forward mode's [`drivelab_sim::RunResult`] with the forward mode's
@@ -21,8 +23,9 @@
 //! **Key design decision:** the energy mode is a second solver over the components, not a
 //! second set of components: each model's physics (a loss map, the fuel map, CdA over speed)
 //! is the one the forward mode steps, called with quasi-static speeds and torques. What it
-//! does not model yet — hybrids and torque converters — it refuses by name.
+//! does not model yet — torque converters, machines at P3 or P4 — it refuses by name.
 
+pub mod hybrid;
 pub mod limits;
 pub mod powertrain;
 pub mod run;

@@ -6,11 +6,15 @@
 //! from [`crate::powertrain::Powertrain::step`] — so gear and axle loss maps, the retarder's
 //! drag, CdA over speed (cross wind) and the auxiliaries all count, as they do on the road.
 //! Each gear's limit is the maximum over speed (scanned in [`SPEEDS`] points, each root found
-//! by bisection to 1e-9 rad), reported as the grade `100·tan α` in %.
+//! by bisection to 1e-9 rad), reported as the grade `100·tan α` in %. A P2 hybrid climbs
+//! with its engine on and the machine assisting beyond the engine's full load, within its
+//! torque limit and the battery's discharge window at its initial charge: the limit while the
+//! battery lasts.
 
 use drivelab_core::CoreError;
 use drivelab_sim::VehicleParams;
 
+use crate::hybrid::HybridInput;
 use crate::powertrain::{Powertrain, Road, RotState};
 
 /// Engine speeds scanned per gear.
@@ -37,6 +41,17 @@ pub fn max_grade_at(pt: &Powertrain, g: usize, v: f64) -> Option<f64> {
         return None;
     }
     let h = 1.0;
+    // A hybrid climbs with its engine on and the machine's assist, at the battery's initial
+    // charge and power window.
+    let hy = pt.hybrid.as_ref().map(|hy| {
+        let (d, c) = hy.battery.power_limits();
+        HybridInput {
+            electric: false,
+            soc_pct: hy.battery.state.soc * 100.0,
+            p_discharge: d.0,
+            p_charge: c.0,
+        }
+    });
     let prev = RotState {
         w_engine: w,
         w_input: w,
@@ -50,7 +65,7 @@ pub fn max_grade_at(pt: &Powertrain, g: usize, v: f64) -> Option<f64> {
         // The input side's inertia is that of the gear (no acceleration: no torque).
         let mut prev = prev;
         prev.j_input = pt.gearbox.inertia(g).0;
-        pt.step(g, v, v, h, road, &prev).excess_nm
+        pt.step(g, v, v, h, road, &prev, hy.as_ref()).excess_nm
     };
     let (mut lo, mut hi) = ANGLE_RANGE;
     if excess(lo) > 0.0 {

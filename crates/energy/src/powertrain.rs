@@ -34,10 +34,22 @@
 //! retarder with a braking capacity takes what is left first and the service brakes the rest
 //! (as the forward mode's brake blending does).
 //!
+//! # A P2 hybrid ([`crate::hybrid`])
+//! The machine turns with the gearbox input and shares `T_req = T_cl` (what the road needs
+//! there): in electric mode the engine is off, the clutch open and the machine gives all of
+//! it within its window (`T_req` beyond it is the step's excess, as full load is the engine's);
+//! in hybrid mode the controller's split gives the machine `T_m` and the engine
+//! `T_req − T_m`; braking, the engine drags at `−T_fr` if it runs and the machine regenerates
+//! what that leaves before retarder and brakes. Its electric power `T_m·ω_m + P_loss` and the
+//! electric auxiliaries' draw the battery; an engine start's spin-up to the firing speed is
+//! the starter's work from the battery; a stopping engine's kinetic energy its friction's.
+//!
 //! # Energy
 //! Every work term uses the mid-step speed of the shaft it acts on, so each step's balance
 //! closes to rounding: `W_engine = W_aux + W_clutch + W_gearbox + W_axle + W_retarder +
-//! W_brakes + W_aero + W_roll + W_grade + ΔE_kin`. A gear change makes the speeds of the engine
+//! W_brakes + W_aero + W_roll + W_grade + ΔE_kin` (a hybrid adds `W_machine + W_starter` on
+//! the left and the battery's `E_stored = W_machine + L_machine + W_starter + E_aux,el +
+//! L_battery`). A gear change makes the speeds of the engine
 //! and gearbox input jump between steps (the quasi-static shift is instantaneous): the jump in
 //! their kinetic energy is a **synchronisation** — a downshift's spin-up is engine work (with
 //! its fuel), an upshift's slow-down is dissipated in the clutch.
@@ -58,6 +70,8 @@ use drivelab_models::gearbox::Gearbox;
 use drivelab_models::retarder::{Retarder, RetarderPosition};
 use drivelab_sim::vehicle::Transmission;
 use drivelab_sim::VehicleParams;
+
+use crate::hybrid::{Hybrid, HybridInput};
 
 /// Fixed-point passes for a loss map indexed by its input torque.
 const LOSS_PASSES: usize = 3;
@@ -123,6 +137,23 @@ pub struct Point {
     /// Kinetic energy of the vehicle and every rotating part at the end of the step.
     pub kinetic: f64,
     pub rot: RotState,
+    /// Whether the engine runs (a hybrid's may be off).
+    pub engine_on: bool,
+    /// Torque the road needs at the gearbox input (the hybrid controller's demand), N·m, and
+    /// the machine's motoring limit there.
+    pub t_req_in: f64,
+    pub machine_max_in: f64,
+    /// Machine shaft torque (N·m) and speed (rad/s, mid-step), electric power drawn (W).
+    pub t_machine: f64,
+    pub w_machine: f64,
+    pub p_machine: f64,
+    /// Machine shaft work and losses, electric auxiliaries' energy, J.
+    pub machine_work: f64,
+    pub machine_loss: f64,
+    pub aux_electric: f64,
+    /// A hybrid's engine start: the starter's work from the battery, J (spinning the engine
+    /// from rest to its firing speed; the engine itself takes it on from there).
+    pub starter: f64,
 }
 
 /// The road over one step.
@@ -150,7 +181,6 @@ pub struct Powertrain {
     slip_speed: f64,
     j_engine: f64,
     pub gearbox: Gearbox,
-    j_disc: f64,
     fd: FinalDrive,
     pub chassis: Chassis,
     pub radius: f64,
@@ -159,6 +189,12 @@ pub struct Powertrain {
     retarder: Option<Retarder>,
     brakes: Brakes,
     pub tcu: Tcu,
+    /// A P2 hybrid's machine, battery and controller.
+    pub hybrid: Option<Hybrid>,
+    /// Inertia on the gearbox input besides the gear's: the clutch disc and a P2 machine.
+    j_on_input: f64,
+    /// Where the starter releases and the engine fires, rad/s.
+    start_speed: f64,
 }
 
 /// What the energy mode cannot drive yet, said as such.
@@ -166,16 +202,13 @@ fn unsupported(what: &str) -> CoreError {
     CoreError::param(
         "--mode energy",
         what.to_string(),
-        "a conventional vehicle with a stepped gearbox (the energy mode does not model hybrids or torque converters yet: run it with --mode forward)",
+        "a vehicle with a clutch and a stepped gearbox, conventional or a P2 hybrid (the energy mode does not model torque converters yet: run it with --mode forward)",
     )
 }
 
 impl Powertrain {
     /// Builds the models of `p` (validated as the forward mode validates them).
     pub fn new(p: &VehicleParams) -> Result<Self, CoreError> {
-        if p.hybrid.is_some() || p.electric_machine.is_some() || p.battery.is_some() {
-            return Err(unsupported(&format!("{} is a hybrid", p.name)));
-        }
         let (clutch, gearbox, tcu) = match p.transmission()? {
             Transmission::Stepped {
                 clutch,
@@ -192,6 +225,7 @@ impl Powertrain {
         let engine = p.engine.build()?;
         let gearbox = gearbox.build()?;
         let clutch = clutch.build()?;
+        let hybrid = Hybrid::new(p)?;
         let idle = engine.idle_speed.0;
         let driver = &p.driver;
         let tcu = tcu.build(
@@ -206,7 +240,9 @@ impl Powertrain {
             j_engine: engine.inertia.0,
             engine,
             gearbox,
-            j_disc: clutch.disc_inertia.0,
+            j_on_input: clutch.disc_inertia.0 + hybrid.as_ref().map_or(0.0, |h| h.j_input),
+            hybrid,
+            start_speed: p.engine.start_speed_rpm * RPM_TO_RADPS,
             fd: p.final_drive.build()?,
             chassis: p.chassis.build()?,
             radius: p.wheels.build()?.radius_m,
@@ -234,7 +270,15 @@ impl Powertrain {
         RotState {
             w_engine: self.idle,
             w_input: 0.0,
-            j_input: self.gearbox.inertia(g).0 + self.j_disc,
+            j_input: self.gearbox.inertia(g).0 + self.j_on_input,
+        }
+    }
+
+    /// The rotational state of a hybrid standing in gear `g` with its engine off.
+    pub fn engine_off(&self, g: usize) -> RotState {
+        RotState {
+            w_engine: 0.0,
+            ..self.idling(g)
         }
     }
 
@@ -315,8 +359,19 @@ impl Powertrain {
         }
     }
 
-    /// Solves the step from `v0` to `v1` in gear `g` (≥ 1) after the rotational state `prev`.
-    pub fn step(&self, g: usize, v0: f64, v1: f64, h: f64, road: Road, prev: &RotState) -> Point {
+    /// Solves the step from `v0` to `v1` in gear `g` (≥ 1) after the rotational state `prev`;
+    /// a hybrid's in the mode and battery state `hy`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &self,
+        g: usize,
+        v0: f64,
+        v1: f64,
+        h: f64,
+        road: Road,
+        prev: &RotState,
+        hy: Option<&HybridInput>,
+    ) -> Point {
         let c = &self.chassis;
         let r = self.radius;
         let vm = 0.5 * (v0 + v1);
@@ -329,27 +384,42 @@ impl Powertrain {
         let f_grade = c.grade_force_sin(road.sin).0;
         let (ww0, ww1) = (v0 / r, v1 / r);
         let wwm = 0.5 * (ww0 + ww1);
+        let hybrid = self.hybrid.as_ref().zip(hy);
+        let off = hybrid.is_some_and(|(_, x)| x.electric);
         let mut p = Point {
             gear: g,
             v1,
+            engine_on: !off,
             ..Point::default()
         };
+        if let Some((hyb, _)) = hybrid {
+            p.aux_electric = hyb.p_aux * h;
+            p.p_machine = 0.0;
+        }
         let ke_road = 0.5 * c.mass_kg * v1 * v1 + 0.5 * self.j_wheels * ww1 * ww1;
-        let j_input = self.gearbox.inertia(g).0 + self.j_disc;
+        let j_input = self.gearbox.inertia(g).0 + self.j_on_input;
         if v0 <= 0.0 && v1 <= 0.0 {
-            // Standing: held by the brakes (no work), the engine idling, the clutch open.
+            // Standing: held by the brakes (no work), the engine idling (a hybrid's off in
+            // electric mode), the clutch open.
             let start = RotState {
-                w_engine: prev.w_engine,
+                w_engine: if off { 0.0 } else { prev.w_engine },
                 w_input: 0.0,
                 j_input,
             };
             let end = RotState {
-                w_engine: self.idle,
+                w_engine: if off { 0.0 } else { self.idle },
                 ..start
             };
+            if let Some((hyb, x)) = hybrid {
+                p.machine_max_in = hyb.window(x, 0.0, 0.0).hi;
+            }
             p.kinetic = ke_road + self.rot_energy(&end);
             p.rot = end;
-            self.engine(&mut p, prev, &start, &end, 0.0, h);
+            if off {
+                self.engine_stops(&mut p, prev);
+            } else {
+                self.engine(&mut p, prev, &start, &end, 0.0, h);
+            }
             return p;
         }
         p.aero = f_aero * vm * h;
@@ -372,16 +442,21 @@ impl Powertrain {
         let drag_pri = self.retarder_drag(RetarderPosition::Primary, wim);
         let t_gb_in = self.gear_back(g, t_prop, wim);
         let alpha_in = (wi1 - wi0) / h;
-        let mut t_cl = t_gb_in + drag_pri + j_input * alpha_in;
-        let state = if wi1 >= self.idle {
+        // What the road needs at the gearbox input, machine and inertia included.
+        let t_req = t_gb_in + drag_pri + j_input * alpha_in;
+        p.t_req_in = t_req;
+        let state = if off {
+            ClutchState::Open
+        } else if wi1 >= self.idle {
             ClutchState::Locked
-        } else if t_cl > 0.0 {
+        } else if t_req > 0.0 {
             ClutchState::Slipping
         } else {
             ClutchState::Open
         };
         p.clutch = state as u8;
         let (we0, we1) = match state {
+            _ if off => (0.0, 0.0),
             ClutchState::Locked => (wi0, wi1),
             ClutchState::Slipping => (prev.w_engine, self.slip_speed),
             ClutchState::Open => (prev.w_engine, self.idle),
@@ -402,16 +477,54 @@ impl Powertrain {
         let t_aux = self.aux.torque(RadPerSec(wem)).0;
         let t_fr = self.engine.friction(RadPerSec(wem)).0;
         let j_e_torque = self.j_engine * (we1 - we0) / h;
-        let braking = state == ClutchState::Open || t_cl + t_aux + j_e_torque < -t_fr;
-        if braking {
-            // The clutch gives what the engine gives with fuel cut (nothing when open); the
-            // chain forwards from there, retarder and brakes take what the road needs beyond.
-            if state != ClutchState::Open {
-                t_cl = -t_fr - t_aux - j_e_torque;
-            } else {
-                t_cl = 0.0;
+        // The engine cannot take what the road gives back beyond its drag (or is declutched).
+        let engine_brakes =
+            !off && (state == ClutchState::Open || t_req + t_aux + j_e_torque < -t_fr);
+        let t_drag = if state == ClutchState::Open {
+            0.0
+        } else {
+            -t_fr - t_aux - j_e_torque
+        };
+        // The engine's torque into the clutch and the machine's at the gearbox input.
+        let (t_cl, mut t_m) = match hybrid {
+            None => (if engine_brakes { t_drag } else { t_req }, 0.0),
+            Some((hyb, x)) => {
+                let win = hyb.window(x, wim, vm);
+                p.machine_max_in = win.hi;
+                if off {
+                    p.excess_nm = t_req - win.hi;
+                    (0.0, t_req.clamp(win.lo, win.hi))
+                } else if engine_brakes {
+                    // The machine regenerates what the engine's drag leaves.
+                    (t_drag, (t_req - t_drag).clamp(win.lo, 0.0))
+                } else if state != ClutchState::Open {
+                    // The controller's split; the machine assists what the engine's full
+                    // load cannot give and never charges it beyond; the engine's indicated
+                    // torque stays ≥ 0.
+                    let t_dem = t_req + t_aux + j_e_torque;
+                    let t_max = self.engine.max_torque(RadPerSec(wem)).0;
+                    let t_m = hyb
+                        .hcu
+                        .split(
+                            t_dem,
+                            (wem, win.w_m, 1.0 / hyb.ratio()),
+                            (win.lo, win.hi),
+                            x.soc_pct,
+                        )
+                        .max(t_dem - t_max)
+                        .clamp(win.lo.min(0.0), win.hi.max(0.0))
+                        .min(t_dem + t_fr);
+                    (t_req - t_m, t_m)
+                } else {
+                    (t_req, 0.0)
+                }
             }
-            let t_gb = t_cl - j_input * alpha_in - drag_pri;
+        };
+        let supplied = t_cl + t_m;
+        if engine_brakes || supplied > t_req {
+            // The chain forwards from what engine and machine give; retarder and brakes take
+            // what the road needs beyond.
+            let t_gb = supplied - j_input * alpha_in - drag_pri;
             self.forward_to_wheels(&mut p, g, t_gb, wim, wpm, wwm, t_wheel, h);
             p.gearbox = (t_gb * wim - self.gear_fwd(g, t_gb, wim) * wpm) * h;
             p.retarder += drag_pri * wim * h;
@@ -421,8 +534,42 @@ impl Powertrain {
             p.retarder = (drag_sec * wpm + drag_pri * wim) * h;
         }
         p.clutch_loss = t_cl * (wem - wim) * h;
-        self.engine(&mut p, prev, &start, &end, t_cl, h);
+        if off {
+            // The input shaft's jump at a gear change is the machine's to synchronise.
+            let sync_in =
+                0.5 * j_input * wi0 * wi0 - 0.5 * prev.j_input * prev.w_input * prev.w_input;
+            if wim > 0.0 {
+                t_m += sync_in / (wim * h);
+            } else {
+                p.clutch_loss -= sync_in;
+            }
+            let excess = p.excess_nm;
+            self.engine_stops(&mut p, prev);
+            p.excess_nm = excess;
+        } else {
+            if hybrid.is_some() && prev.w_engine <= 0.0 {
+                p.starter = 0.5 * self.j_engine * we0.min(self.start_speed).powi(2);
+            }
+            self.engine(&mut p, prev, &start, &end, t_cl, h);
+        }
+        if let Some((hyb, _)) = hybrid {
+            let (p_el, loss) = hyb.electric(wim, t_m);
+            let (w_m, t_mach) = hyb.machine_side(wim, t_m);
+            p.t_machine = t_mach;
+            p.w_machine = w_m;
+            p.p_machine = p_el;
+            p.machine_work = t_m * wim * h;
+            p.machine_loss = loss * h;
+        }
         p
+    }
+
+    /// A hybrid's engine off over the step: no torque, no fuel; a running engine's spin-down
+    /// to rest (from `prev`) is its friction's.
+    fn engine_stops(&self, p: &mut Point, prev: &RotState) {
+        p.engine_neg = 0.5 * self.j_engine * prev.w_engine * prev.w_engine;
+        p.excess_nm = 0.0;
+        p.load = 0.0;
     }
 
     /// The engine over the step from `start` to `end` delivering `t_cl` into the clutch:
@@ -446,7 +593,7 @@ impl Powertrain {
         p.excess_nm = t_e - t_max;
         // A gear change's jump in speed: a spin-up is the engine's work, a slow-down the
         // clutch's loss.
-        let sync = self.rot_energy(start) - self.rot_energy(prev);
+        let sync = self.rot_energy(start) - self.rot_energy(prev) - p.starter;
         if sync > 0.0 && wem > 0.0 {
             t_e += sync / (wem * h);
         } else if sync < 0.0 {

@@ -35,6 +35,10 @@ use drivelab_sim::following::FollowStats;
 use drivelab_sim::mission::{AccelLimits, Mission, MissionState};
 use drivelab_sim::{DriveCycle, RunResult, VehicleParams};
 
+use drivelab_core::units::{RadPerSec, Seconds, Watts};
+use drivelab_models::battery::Battery;
+
+use crate::hybrid::HybridInput;
 use crate::powertrain::{ClutchState, Point, Powertrain, Road, RotState};
 
 /// The default step of the energy mode, s.
@@ -85,6 +89,53 @@ pub const SIGNALS: &[&str] = &[
 
 /// Index of the first meter column in [`SIGNALS`].
 const FIRST_METER: usize = 15;
+
+/// Signals a hybrid adds (the forward mode's names), in column order after [`SIGNALS`]: the
+/// last six are running sums.
+pub const HYBRID_SIGNALS: &[&str] = &[
+    "Em_Torque_Nm",
+    "Em_Speed_rpm",
+    "Em_ElectricPower_W",
+    "Battery_Power_W",
+    "Battery_Soc_pct",
+    "Hcu_Mode_1",
+    "Engine_Running_bool",
+    "Em_Work_J",
+    "Em_Loss_J",
+    "Battery_StoredEnergyOut_J",
+    "Battery_Loss_J",
+    "Battery_TerminalEnergy_J",
+    "Battery_Throughput_J",
+    "Aux_ElectricWork_J",
+    "Engine_StarterWork_J",
+    "Engine_StarterLoss_J",
+];
+
+/// The meters a hybrid adds, as [`METERS`].
+pub const HYBRID_METERS: &[(&str, Role, &str, &str)] = &[
+    ("Em_Work_J", Role::Internal, "machine_work", "electric"),
+    ("Em_Loss_J", Role::Loss, "machine_losses", "electric"),
+    (
+        "Battery_StoredEnergyOut_J",
+        Role::Source,
+        "battery_stored",
+        "electric",
+    ),
+    ("Battery_Loss_J", Role::Loss, "battery_losses", "electric"),
+    (
+        "Aux_ElectricWork_J",
+        Role::Loss,
+        "electric_auxiliaries",
+        "electric",
+    ),
+    ("Engine_StarterWork_J", Role::Internal, "starter", "engine"),
+    (
+        "Engine_StarterLoss_J",
+        Role::Loss,
+        "starter_losses",
+        "electric",
+    ),
+];
 
 /// The meters of the energy mode: signal, role, `energy_kwh` key and group, as the forward
 /// mode's components declare them (a test checks that they agree).
@@ -214,23 +265,60 @@ fn check_step(h: f64) -> Result<f64, CoreError> {
     }
 }
 
+/// A hybrid's battery over a step, as recorded.
+#[derive(Debug, Clone, Copy, Default)]
+struct Electric {
+    /// Terminal power (discharge positive), W, and the state of charge after the step, %.
+    p_battery: f64,
+    soc_pct: f64,
+    electric_mode: bool,
+    /// Stored energy given and battery loss over the step, J.
+    stored: f64,
+    loss: f64,
+}
+
 /// The running sums and the recording.
 struct Recorder {
     time: Vec<f64>,
     columns: Vec<Vec<f64>>,
     meters: [f64; 12],
+    /// A hybrid's sums: machine work and loss, stored energy, battery loss, terminal energy,
+    /// throughput, electric auxiliaries, starter work and loss.
+    electric: Option<[f64; 9]>,
     fuel_kg: f64,
 }
 
 impl Recorder {
-    fn new(capacity: usize) -> Self {
+    fn new(capacity: usize, hybrid: bool) -> Self {
+        let n = SIGNALS.len() + if hybrid { HYBRID_SIGNALS.len() } else { 0 };
         Self {
             time: Vec::with_capacity(capacity),
-            columns: (0..SIGNALS.len())
-                .map(|_| Vec::with_capacity(capacity))
-                .collect(),
+            columns: (0..n).map(|_| Vec::with_capacity(capacity)).collect(),
             meters: [0.0; 12],
+            electric: hybrid.then_some([0.0; 9]),
             fuel_kg: 0.0,
+        }
+    }
+
+    fn add_electric(&mut self, p: &Point, e: &Electric, h: f64) {
+        if let Some(m) = &mut self.electric {
+            let terminal = e.p_battery * h;
+            for (k, x) in [
+                p.machine_work,
+                p.machine_loss,
+                e.stored,
+                e.loss,
+                terminal,
+                terminal.abs(),
+                p.aux_electric,
+                p.starter,
+                0.0,
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                m[k] += x;
+            }
         }
     }
 
@@ -269,6 +357,7 @@ impl Recorder {
         grade: f64,
         p: &Point,
         limited: bool,
+        e: &Electric,
     ) {
         self.time.push(t);
         let values = [
@@ -294,12 +383,34 @@ impl Recorder {
         for (k, x) in self.meters.iter().enumerate() {
             self.columns[FIRST_METER + k].push(*x);
         }
+        if let Some(m) = &self.electric {
+            let b = |x: bool| if x { 1.0 } else { 0.0 };
+            let values = [
+                p.t_machine,
+                p.w_machine * RADPS_TO_RPM,
+                p.p_machine,
+                e.p_battery,
+                e.soc_pct,
+                if e.electric_mode { 0.0 } else { 4.0 },
+                b(p.engine_on),
+            ];
+            let n = SIGNALS.len();
+            for (c, x) in values.into_iter().chain(m.iter().copied()).enumerate() {
+                self.columns[n + c].push(x);
+            }
+        }
     }
 
     fn into_trace(self) -> Trace {
+        let hybrid = self.electric.is_some();
+        let names = SIGNALS
+            .iter()
+            .chain(HYBRID_SIGNALS.iter().filter(|_| hybrid))
+            .map(|s| s.to_string())
+            .collect();
         Trace {
             time: self.time,
-            names: SIGNALS.iter().map(|s| s.to_string()).collect(),
+            names,
             columns: self.columns,
         }
     }
@@ -338,8 +449,9 @@ fn root(mut f: impl FnMut(f64) -> f64, mut a: f64, mut fa: f64, mut b: f64, mut 
     a
 }
 
-/// The step towards `v_target` in gear `g`, at the vehicle's limit where it cannot reach it.
-/// Returns the point and whether it was limited.
+/// The step towards `v_target` in gear `g` (a hybrid's in the state `hy`), at the vehicle's
+/// limit where it cannot reach it. Returns the point and whether it was limited.
+#[allow(clippy::too_many_arguments)]
 fn solve(
     pt: &Powertrain,
     g: usize,
@@ -348,34 +460,35 @@ fn solve(
     h: f64,
     road: Road,
     prev: &RotState,
+    hy: Option<&HybridInput>,
 ) -> (Point, bool) {
-    let p = pt.step(g, v0, v_target, h, road, prev);
+    let p = pt.step(g, v0, v_target, h, road, prev, hy);
     if p.excess_nm > 0.0 {
         // Power-limited: the highest end speed at full load.
         let lo = (v0 - MAX_DECEL * h).max(0.0);
-        let q = pt.step(g, v0, lo, h, road, prev);
+        let q = pt.step(g, v0, lo, h, road, prev, hy);
         if q.excess_nm > 0.0 {
             return (q, true);
         }
         let v = root(
-            |v| pt.step(g, v0, v, h, road, prev).excess_nm,
+            |v| pt.step(g, v0, v, h, road, prev, hy).excess_nm,
             lo,
             q.excess_nm,
             v_target,
             p.excess_nm,
         );
-        return (pt.step(g, v0, v, h, road, prev), true);
+        return (pt.step(g, v0, v, h, road, prev, hy), true);
     }
     if p.brake_short_nm > 0.0 {
         // Brake-limited: the lowest end speed the brakes hold.
         let hi = v_target + MAX_ACCEL * h;
-        let q = pt.step(g, v0, hi, h, road, prev);
+        let q = pt.step(g, v0, hi, h, road, prev, hy);
         if q.brake_short_nm > 0.0 {
             return (q, true);
         }
         // f > 0 above the root here: search on the negated function.
         let v = root(
-            |v| -pt.step(g, v0, v, h, road, prev).brake_short_nm,
+            |v| -pt.step(g, v0, v, h, road, prev, hy).brake_short_nm,
             v_target,
             -p.brake_short_nm,
             hi,
@@ -383,7 +496,7 @@ fn solve(
         );
         // `root` keeps the side with f ≤ 0, i.e. brakes over; step just past it.
         let v = v + V_TOL;
-        return (pt.step(g, v0, v, h, road, prev), true);
+        return (pt.step(g, v0, v, h, road, prev, hy), true);
     }
     (p, false)
 }
@@ -398,21 +511,65 @@ fn run(
     let n_gears = pt.gearbox.gears();
     let start_gear = pt.tcu.start_gear();
     let mission = matches!(target, Target::Mission(_));
-    let mut rec = Recorder::new(steps as usize + 1);
+    let hybrid = pt.hybrid.as_ref();
+    let mut rec = Recorder::new(steps as usize + 1, hybrid.is_some());
+    // A hybrid's battery, and its controller's mode (it starts electric) and engine-on time.
+    let mut battery: Option<Battery> = hybrid.map(|h| h.battery.clone());
+    let mut electric = hybrid.is_some();
+    let mut on_time = 0.0;
+    let input = |b: &Option<Battery>, electric: bool| {
+        b.as_ref().map(|b| {
+            let (d, c) = b.power_limits();
+            HybridInput {
+                electric,
+                soc_pct: b.state.soc * 100.0,
+                p_discharge: d.0,
+                p_charge: c.0,
+            }
+        })
+    };
     let mut follow = FollowStats::new(mission);
     let mut shifts: Vec<ShiftEvent> = Vec::new();
     let mut gear = start_gear;
-    let mut rot = pt.idling(gear);
+    let mut rot = if electric {
+        pt.engine_off(gear)
+    } else {
+        pt.idling(gear)
+    };
     let mut since_shift = f64::INFINITY;
     let (mut t, mut v, mut s, mut s_target) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let (mut v_target_prev, grade0) = match &mut target {
         Target::Cycle { cycle, cursor } => cursor.at(cycle, cycle.start_time()),
         Target::Mission(m) => (0.0, m.grade(0.0)),
     };
-    let initial = pt.step(gear, 0.0, 0.0, h, Road::from_grade_pct(grade0), &rot);
+    let x0 = input(&battery, electric);
+    let initial = pt.step(
+        gear,
+        0.0,
+        0.0,
+        h,
+        Road::from_grade_pct(grade0),
+        &rot,
+        x0.as_ref(),
+    );
     rot = initial.rot;
     rec.meters[11] = initial.kinetic;
-    rec.row(0.0, v_target_prev, 0.0, 0.0, 0.0, grade0, &initial, false);
+    let e0 = Electric {
+        soc_pct: x0.map_or(0.0, |x| x.soc_pct),
+        electric_mode: electric,
+        ..Electric::default()
+    };
+    rec.row(
+        0.0,
+        v_target_prev,
+        0.0,
+        0.0,
+        0.0,
+        grade0,
+        &initial,
+        false,
+        &e0,
+    );
     let mut report = EnergyReport {
         step_s: h,
         limited_steps: 0,
@@ -440,7 +597,8 @@ fn run(
         };
         let road = Road::from_grade_pct(grade);
         since_shift += h;
-        let (mut pnt, mut limited) = solve(&pt, gear, v, v_target, h, road, &rot);
+        let mut x = input(&battery, electric);
+        let (mut pnt, mut limited) = solve(&pt, gear, v, v_target, h, road, &rot, x.as_ref());
         let next = if pnt.v1 <= 0.0 {
             (gear != start_gear).then_some(start_gear)
         } else {
@@ -457,7 +615,7 @@ fn run(
         };
         if let Some(g2) = next {
             let from = gear;
-            (pnt, limited) = solve(&pt, g2, v, v_target, h, road, &rot);
+            (pnt, limited) = solve(&pt, g2, v, v_target, h, road, &rot, x.as_ref());
             gear = g2;
             since_shift = 0.0;
             shifts.push(ShiftEvent {
@@ -474,9 +632,47 @@ fn run(
                 friction_energy_j: 0.0,
             });
         }
+        // A hybrid: the controller's mode for this step (engine start or stop within it).
+        if let (Some(hyb), Some(xi)) = (hybrid, x) {
+            let hp = hyb.params();
+            let v_kmh = pnt.v1 * MPS_TO_KMH;
+            let demand = pnt.t_req_in.max(0.0);
+            let limit = pnt.machine_max_in * hp.ev_max_torque_share;
+            // A driver brakes where the road needs more than the engine's drag at the
+            // gearbox input speed (less, and it coasts).
+            let w_in = pnt.w_in1.max(pt.idle());
+            let braking = pnt.t_req_in < -pt.engine.friction(RadPerSec(w_in)).0;
+            let ok = |stay| hp.electric_ok(stay, v_kmh, xi.soc_pct, demand, limit, gear);
+            let switch = if electric {
+                !(ok(true) || braking)
+            } else {
+                hp.may_stop_engine(on_time, xi.soc_pct, ok(false), braking, v_kmh)
+            };
+            if switch {
+                electric = !electric;
+                x = input(&battery, electric);
+                (pnt, limited) = solve(&pt, gear, v, v_target, h, road, &rot, x.as_ref());
+            }
+            on_time = if electric { 0.0 } else { on_time + h };
+        }
+        let e = match (hybrid, &mut battery) {
+            (Some(hyb), Some(b)) => {
+                let p_starter = pnt.starter / h;
+                let out = b.step(Watts(pnt.p_machine + hyb.p_aux + p_starter), Seconds(h));
+                Electric {
+                    p_battery: out.terminal_power.0,
+                    soc_pct: b.state.soc * 100.0,
+                    electric_mode: electric,
+                    stored: out.stored_power.0 * h,
+                    loss: out.loss.0 * h,
+                }
+            }
+            _ => Electric::default(),
+        };
         let short = (pnt.v1 - v_target).abs() > SHORT_MPS;
         let limited = limited && short;
         rec.add(&pnt, h);
+        rec.add_electric(&pnt, &e, h);
         let accel = (pnt.v1 - v) / h;
         s += 0.5 * (v + pnt.v1) * h;
         s_target += 0.5 * (v_target_prev + v_target) * h;
@@ -517,7 +713,7 @@ fn run(
             report.max_behind_m = report.max_behind_m.max(s_target - s);
         }
         follow.observe(t, v_target * MPS_TO_KMH, v * MPS_TO_KMH);
-        rec.row(t, v_target, v, accel, s, grade, &pnt, limited);
+        rec.row(t, v_target, v, accel, s, grade, &pnt, limited, &e);
     }
     if let Some(st) = open.take() {
         push_stretch(&mut report.stretches, st);
@@ -557,11 +753,16 @@ fn push_stretch(v: &mut Vec<Stretch>, st: Stretch) {
     }
 }
 
-/// The meters of [`METERS`] a vehicle has (a retarder's only with a retarder).
+/// The meters of [`METERS`] a vehicle has (a retarder's only with a retarder), and a
+/// hybrid's of [`HYBRID_METERS`] (the electric auxiliaries' only where they draw).
 pub fn meters(p: &VehicleParams) -> Vec<MeterSpec> {
+    let hybrid = p.hybrid.is_some();
     METERS
         .iter()
         .filter(|m| m.0 != "Retarder_Loss_J" || p.retarder.is_some())
+        .chain(HYBRID_METERS.iter().filter(|m| {
+            hybrid && (m.0 != "Aux_ElectricWork_J" || p.auxiliaries.electric_power_w > 0.0)
+        }))
         .map(|&(signal, role, key, group)| MeterSpec {
             signal: signal.to_string(),
             role,

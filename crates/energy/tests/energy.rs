@@ -213,8 +213,8 @@ fn missions_complete_and_close() {
 #[test]
 fn what_it_cannot_drive_is_refused_by_name() {
     for (name, what) in [
-        ("hybrid-truck", "hybrid"),
         ("city-bus-at", "torque converter"),
+        ("city-bus-at6", "torque converter"),
     ] {
         let e = Powertrain::new(&preset(name)).unwrap_err().to_string();
         assert!(e.contains(what) && e.contains("--mode forward"), "{e}");

@@ -273,7 +273,7 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
     let g = 9.81;
     let brake_nm = (g * mass * radius).round();
     let engine_j = 0.15;
-    let j_ratio = engine_j / 2.1;
+    let idle_gains = EcuParams::idle_gains_for_inertia(engine_j);
     let notes = vec![
         format!(
             "fuel map: FASTSim's efficiency over power fraction ({} points, {:.0} kW max) as fuel flow over speed x torque, {SPEED_STEP_RPM} rpm x {TORQUE_STEP_NM} N m grid; lower heating value {:.2} MJ/kg; idle fuel power {idle_fuel} W added everywhere",
@@ -400,23 +400,12 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
             co2_kg_per_kg: 3.17,
             lower_heating_value_mj_per_kg: lhv / 1e6,
         },
-        driver: DriverParams {
-            rate_hz: 100.0,
-            kp_per_mps: 0.4,
-            ki_per_m: 0.3,
-            kff_per_mps2: 0.3,
-            brake_gain: 0.3,
-            stop_speed_mps: 0.3,
-            hold_brake_pct: 30.0,
-            clutch_engage_start_rpm: IDLE_RPM + 50.0,
-            clutch_engage_full_rpm: IDLE_RPM + 400.0,
-            clutch_engage_start_full_pedal_rpm: 1500.0,
-        },
+        driver: DriverParams::imported(IDLE_RPM, 400.0, 1500.0),
         ecu: EcuParams {
             rate_hz: 100.0,
             idle_speed_rpm: IDLE_RPM,
-            idle_kp_nm_per_rpm: (2.0 * j_ratio * 1000.0).round() / 1000.0,
-            idle_ki_nm_per_rpm_s: (20.0 * j_ratio * 1000.0).round() / 1000.0,
+            idle_kp_nm_per_rpm: idle_gains.0,
+            idle_ki_nm_per_rpm_s: idle_gains.1,
             max_torque_nm: t_cap,
             max_brake_torque_nm: brake_nm,
             exhaust_brake_pedal_pct: 5.0,

@@ -410,22 +410,9 @@ impl ElectricMachine {
             cmd.torque.0
         }
         .clamp(-gen, mot);
-        let mut t = self.gain.approach(st.torque, desired, h.0, self.tau);
-        // The DC bus's window: scale the torque back to the allowed power (one secant step on
-        // the loss map is within a fraction of a percent; the power drawn is what results).
-        let mut loss = self.loss.eval(w.0.abs(), t);
-        let p = t * w.0 + loss;
-        let scale = if p > p_discharge_max.0 && p > 0.0 {
-            (p_discharge_max.0 / p).max(0.0)
-        } else if p < -p_charge_max.0 && p < 0.0 {
-            (p_charge_max.0 / -p).max(0.0)
-        } else {
-            1.0
-        };
-        if scale < 1.0 {
-            t *= scale;
-            loss = self.loss.eval(w.0.abs(), t);
-        }
+        let t = self.gain.approach(st.torque, desired, h.0, self.tau);
+        let (t, loss) = self.within_window(w, t, p_discharge_max, p_charge_max);
+        let st = &mut self.state;
         st.torque = t;
         let target = self.coolant + loss * self.rth;
         st.temp_k += self.heat_gain.get(h.0, self.tau_heat) * (target - st.temp_k);
@@ -435,6 +422,34 @@ impl ElectricMachine {
             loss: Watts(loss),
             max_motoring: NewtonMeters(mot),
             max_generating: NewtonMeters(gen),
+        }
+    }
+
+    /// Torque `t` at `w` scaled back to the DC bus's window `[−p_charge_max, p_discharge_max]`
+    /// (one secant step on the loss map, within a fraction of a percent; the power drawn is
+    /// what results), and its loss, W.
+    #[inline]
+    pub fn within_window(
+        &self,
+        w: RadPerSec,
+        t: f64,
+        p_discharge_max: Watts,
+        p_charge_max: Watts,
+    ) -> (f64, f64) {
+        let loss = self.loss.eval(w.0.abs(), t);
+        let p = t * w.0 + loss;
+        let scale = if p > p_discharge_max.0 && p > 0.0 {
+            (p_discharge_max.0 / p).max(0.0)
+        } else if p < -p_charge_max.0 && p < 0.0 {
+            (p_charge_max.0 / -p).max(0.0)
+        } else {
+            1.0
+        };
+        if scale < 1.0 {
+            let t = t * scale;
+            (t, self.loss.eval(w.0.abs(), t))
+        } else {
+            (t, loss)
         }
     }
 

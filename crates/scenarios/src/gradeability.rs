@@ -5,7 +5,8 @@
 //! model ([`drivelab_energy::limits`]): in each gear, over engine speed, the steepest grade
 //! where the engine is exactly at full load, with the same loss maps, retarder drag, CdA over
 //! speed and auxiliaries the simulation uses (a hand-derived tractive force that left the
-//! loss maps out read a loaded truck 1.8 grade points too optimistic in 1st).
+//! loss maps out read a loaded truck 1.8 grade points too optimistic in 1st). A P2 hybrid's
+//! machine assists beyond the engine's full load within its limit and the battery's window.
 //!
 //! With a torque converter (which the energy mode does not model yet) the closed form holds:
 //! in gear `g` at engine speed `ω` on the full-load curve the tractive force at the wheels is

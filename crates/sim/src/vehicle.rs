@@ -23,7 +23,7 @@
 use drivelab_controls::automatic_tcu::AutomaticTcuParams;
 use drivelab_controls::driver::DriverParams;
 use drivelab_controls::ecu::EcuParams;
-use drivelab_controls::hcu::{HybridParams, HybridPlantData};
+use drivelab_controls::hcu::{Hcu, HybridParams, HybridPlantData};
 use drivelab_controls::tcu::TcuParams;
 use drivelab_core::component::Component;
 use drivelab_core::controller::Controller;
@@ -355,6 +355,26 @@ enum Components {
     At(AtSet),
 }
 
+/// The hybrid controller of a vehicle with `[electric_machine]`, `[battery]` and `[hybrid]`
+/// (`None` without them), built on what it needs to know of the powertrain.
+pub fn hybrid_controller(p: &VehicleParams) -> Result<Option<Hcu>, CoreError> {
+    let (Some(m), Some(b), Some(h)) = (&p.electric_machine, &p.battery, &p.hybrid) else {
+        return Ok(None);
+    };
+    let battery = b.build()?;
+    let data = HybridPlantData {
+        engine: p.engine.build()?,
+        machine: m.build()?,
+        gear_ratios: p.gear_ratios()?,
+        final_drive_ratio: p.final_drive.build()?.ratio,
+        fuel_lhv_j_per_kg: p.fuel.lower_heating_value_mj_per_kg * 1e6,
+        idle_rpm: p.ecu.idle_speed_rpm,
+        battery_voltage_v: battery.open_circuit().0,
+        battery_resistance_ohm: battery.resistance(0.0),
+    };
+    Ok(Some(h.build(&p.ecu, data)?))
+}
+
 /// The components of a vehicle file, in step order, and whether it is a hybrid.
 fn components(p: &VehicleParams) -> Result<(Components, bool), CoreError> {
     let hybrid = match (&p.electric_machine, &p.battery, &p.hybrid) {
@@ -546,24 +566,10 @@ impl Vehicle {
         };
         let mut controllers: Vec<Box<dyn Controller>> =
             vec![Box::new(p.driver.build()?), shift, Box::new(p.ecu.build()?)];
-        if let (true, Some(m), Some(b), Some(h)) =
-            (hybrid, &p.electric_machine, &p.battery, &p.hybrid)
-        {
-            let engine = p.engine.build()?;
-            let machine = m.build()?;
-            let battery = b.build()?;
-            let fd = p.final_drive.build()?;
-            let data = HybridPlantData {
-                engine,
-                machine,
-                gear_ratios: ratios.clone(),
-                final_drive_ratio: fd.ratio,
-                fuel_lhv_j_per_kg: p.fuel.lower_heating_value_mj_per_kg * 1e6,
-                idle_rpm: p.ecu.idle_speed_rpm,
-                battery_voltage_v: battery.open_circuit().0,
-                battery_resistance_ohm: battery.resistance(0.0),
-            };
-            controllers.push(Box::new(h.build(&p.ecu, data)?));
+        if hybrid {
+            if let Some(hcu) = hybrid_controller(p)? {
+                controllers.push(Box::new(hcu));
+            }
         }
         let ports: Ports = p
             .topology

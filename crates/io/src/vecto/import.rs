@@ -667,7 +667,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
     notes.push(format!(
         "auxiliaries: {aux_w} W constant (VECTO's technology power tables are not in the public data) [dl]"
     ));
-    let j_ratio = eng.inertia / 2.1;
+    let idle_gains = EcuParams::idle_gains_for_inertia(eng.inertia);
     let ind_max = fld
         .full_load_nm
         .iter()
@@ -750,23 +750,12 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             co2_kg_per_kg: 3.13,
             lower_heating_value_mj_per_kg: 42.7,
         },
-        driver: DriverParams {
-            rate_hz: 100.0,
-            kp_per_mps: 0.4,
-            ki_per_m: 0.3,
-            kff_per_mps2: 0.3,
-            brake_gain: 0.3,
-            stop_speed_mps: 0.3,
-            hold_brake_pct: 30.0,
-            clutch_engage_start_rpm: eng.idling_speed + 50.0,
-            clutch_engage_full_rpm: eng.idling_speed + 450.0,
-            clutch_engage_start_full_pedal_rpm: clutch_start_full,
-        },
+        driver: DriverParams::imported(eng.idling_speed, 450.0, clutch_start_full),
         ecu: EcuParams {
             rate_hz: 100.0,
             idle_speed_rpm: eng.idling_speed,
-            idle_kp_nm_per_rpm: round3(2.0 * j_ratio),
-            idle_ki_nm_per_rpm_s: round3(20.0 * j_ratio),
+            idle_kp_nm_per_rpm: idle_gains.0,
+            idle_ki_nm_per_rpm_s: idle_gains.1,
             max_torque_nm: ind_max,
             max_brake_torque_nm: (0.8 * G * gvw_kg.max(total) * radius).round(),
             exhaust_brake_pedal_pct: 5.0,
@@ -881,10 +870,6 @@ fn converter_params(
             time_constant_s: 0.1,
         },
     })
-}
-
-fn round3(x: f64) -> f64 {
-    (x * 1000.0).round() / 1000.0
 }
 
 /// A file stem as a lower-case name with dashes (`40t_Long_Haul Truck` → `40t-long-haul-truck`).
