@@ -90,8 +90,9 @@ pub const SIGNALS: &[&str] = &[
 /// Index of the first meter column in [`SIGNALS`].
 const FIRST_METER: usize = 15;
 
-/// Signals a hybrid adds (the forward mode's names), in column order after [`SIGNALS`]: the
-/// last six are running sums.
+/// Signals a hybrid adds (the forward mode's names), in column order after [`SIGNALS`]; from
+/// `Em_Work_J` on they are running sums. `Hcu_Mode_1` is 0 (electric) or 4 (hybrid): the
+/// quasi-static controller has no starting, syncing or closing phase.
 pub const HYBRID_SIGNALS: &[&str] = &[
     "Em_Torque_Nm",
     "Em_Speed_rpm",

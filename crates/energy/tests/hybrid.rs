@@ -271,3 +271,22 @@ proptest! {
         prop_assert!(res <= 1e-6, "residual {} %", res);
     }
 }
+
+/// Climbing with the machine's assist: every gear's limit is at least the same truck's without
+/// its hybrid system, and higher where the machine has torque to give (the low gears).
+#[test]
+fn the_machine_assists_the_climb() {
+    let p = truck();
+    let hy = drivelab_energy::limits::max_grades(&p).unwrap();
+    let conv = drivelab_energy::limits::max_grades(&p.without_hybrid()).unwrap();
+    for (a, b) in hy.iter().zip(&conv) {
+        assert!(
+            a.max_grade_pct >= b.max_grade_pct - 1e-9,
+            "gear {}: {} % with the machine, {} % without",
+            a.gear,
+            a.max_grade_pct,
+            b.max_grade_pct
+        );
+    }
+    assert!(hy[0].max_grade_pct > conv[0].max_grade_pct + 1.0);
+}
