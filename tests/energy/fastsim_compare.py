@@ -60,8 +60,8 @@ def fastsim_run(cycle, dfco):
 
 
 def drivelab_run(binary, work, vehicle, cycle, mode):
-    s = drivelab_cli.run(binary, work, ["--vehicle", vehicle, "--cycle", cycle], mode,
-                         f"{cycle}-{mode}")
+    name = f"{cycle}-{mode}"
+    s = drivelab_cli.run(binary, work, ["--vehicle", vehicle, "--cycle", cycle], mode, name)
     e = s["energy_kwh"]
     r = {
         "fuel_kg": s["fuel_kg"],
@@ -73,7 +73,7 @@ def drivelab_run(binary, work, vehicle, cycle, mode):
         "engine": e["engine_positive"],
         "clutch": e["clutch"],
         "ms": s["wall_time_s"] * 1e3,
-        "out": out,
+        "out": os.path.join(work, name),
     }
     return r
 
