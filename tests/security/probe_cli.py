@@ -128,6 +128,43 @@ for name, text in {
     "unknown key": PRESET + "\n[chassis_extra]\nx = 1\n", "not toml": "{{{",
 }.items():
     case(f"vehicle: {name}", run + ["--vehicle", f(re.sub(r"\W", "_", name) + ".toml", text)])
+# Identification (`drivelab identify`): bad measured traces and fit files, in the energy mode
+# (fast) and the forward mode, over a 45 s trace.
+MEAS = "time_s,speed_kmh,fuel_rate_gps\n0,0,0.5\n2,0,0.5\n20,40,4\n30,40,3\n40,0,0.2\n45,0,0.5\n"
+FIT = """[run]
+vehicle = "city-bus"
+mode = "{mode}"
+[measurement]
+file = "{file}"
+fuel_rate = "fuel_rate_gps"
+[fit]
+max_evaluations = 8
+[[parameter]]
+path = "{path}"
+min = {lo}
+max = {hi}
+"""
+good = f("meas.csv", MEAS)
+for name, text in {
+    "empty": "", "header only": "time_s,speed_kmh,fuel_rate_gps\n",
+    "nan fuel": MEAS.replace("0,0,0.5", "0,0,nan", 1), "fuel 1e300": MEAS.replace("20,40,4", "20,40,1e300"),
+    "speed 1e300": MEAS.replace("20,40,4", "20,1e300,4"), "negative speed": MEAS.replace("20,40,4", "20,-40,4"),
+    "time backwards": MEAS.replace("30,40,3", "1,40,3"), "text cell": MEAS.replace("20,40,4", "20,fast,4"),
+    "constant fuel": "time_s,speed_kmh,fuel_rate_gps\n0,0,1\n20,40,1\n45,0,1\n",
+}.items():
+    m = f("meas_" + re.sub(r"\W", "_", name) + ".csv", text)
+    fit = f("fit_" + re.sub(r"\W", "_", name) + ".toml", FIT.format(mode="energy", file=m, path="chassis.mass_kg", lo=8000, hi=20000))
+    case(f"identify measurement: {name}", ["identify", "--quiet", fit])
+for mode in ["energy", "forward"]:
+    for path, lo, hi in [("chassis.mass_kg", 8000, 20000), ("chassis.mass_kg", -1e300, 1e300),
+                         ("chassis.mass_kg", 0, 1e12), ("chassis.cda_m2", -5, 10), ("name", 0, 1),
+                         ("gearbox.ratios[*]", 0, 10), ("gearbox.ratios[99]", 0, 10), ("chassis.nothing", 0, 1),
+                         ("gearbox.ratios[0]", 1e-300, 1e300), ("engine.inertia_kgm2", 0, 1e9)]:
+        stem = re.sub(r"\W", "_", f"{mode}_{path}_{lo}")
+        fit = f(f"fit_{stem}.toml", FIT.format(mode=mode, file=good, path=path, lo=lo, hi=hi))
+        case(f"identify {mode}: {path} in {lo} … {hi}", ["identify", "--quiet", fit])
+case("identify: not toml", ["identify", f("fit_bad.toml", "{{{")])
+case("identify: no file", ["identify", os.path.join(work, "nothing.toml")])
 # Other commands.
 for args in [["check", "/dev/zero"], ["compare", work, work], ["report", os.path.join(work, "adir")],
              ["verify", work, work], ["import", "vecto", "/etc/passwd"], ["fmu", "--library", "/etc/passwd"],

@@ -11,6 +11,7 @@
 
 pub mod energy;
 pub mod hils;
+pub mod least_squares;
 pub mod metrics;
 pub mod shifts;
 pub mod vecto_table;

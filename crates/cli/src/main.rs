@@ -10,6 +10,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 mod compare;
 mod fmu;
 mod hils;
+mod identify;
 mod realtime;
 mod run_row;
 mod serve;
@@ -140,6 +141,13 @@ enum Command {
         after_help = "Examples:\n  drivelab sweep examples/studies/city_bus_cda_payload.toml\n  drivelab sweep my_study.toml -j 8 --workspace studies"
     )]
     Sweep(sweep::SweepArgs),
+    /// Fit vehicle parameters to a measured trace (CSV or Parquet: time, vehicle speed, and
+    /// engine speed, fuel rate or gear): bounded least squares over runs that follow the
+    /// measured speed; fitted values with 95 % intervals, the fitted vehicle file, residuals.
+    #[command(after_help = "Examples:
+  drivelab identify examples/identify/city_bus_mass_cda.toml
+  drivelab identify fit.toml -j 2 --out out/fit")]
+    Identify(identify::IdentifyArgs),
     /// Compare the summaries of two or more runs side by side, with deltas to the first.
     #[command(
         after_help = "Examples:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus\n  drivelab compare out/* --format csv > runs.csv"
@@ -401,6 +409,7 @@ fn main() -> ExitCode {
         Command::List { what, vehicle } => list(what, &vehicle),
         Command::Compare { runs, format, all } => compare(&runs, format, all),
         Command::Sweep(a) => sweep::sweep(&a),
+        Command::Identify(a) => identify::identify(&a),
         Command::Report { runs, out } => report(&runs, out),
         Command::Check { vehicle } => check(&vehicle),
         Command::Import {

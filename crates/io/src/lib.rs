@@ -14,6 +14,8 @@ pub mod embedded;
 pub mod engine_cycle_csv;
 pub mod error;
 pub mod fastsim;
+pub mod identify_file;
+pub mod measurement;
 pub mod mission_csv;
 pub mod results;
 pub mod scenario_file;

@@ -135,7 +135,35 @@ pub fn load_study(path: &Path) -> Result<Study, IoError> {
     let fail = |m: String| IoError::content(&name, m);
     let raw: Raw = toml::from_str(&text)
         .map_err(|e| fail(e.to_string().replace("TOML parse error at ", "")))?;
-    let mut run = raw.run;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let (scenario, set, record_hz) = read_run(raw.run, dir, &fail)?;
+    let study = Study {
+        name: raw.name.unwrap_or_else(|| {
+            path.file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("study")
+                .to_string()
+        }),
+        run: scenario,
+        set,
+        record_hz,
+        sampling: raw.sampling,
+        parameters: raw.parameter,
+        metrics: raw.metrics.unwrap_or_default(),
+    };
+    check(&study).map_err(fail)?;
+    Ok(study)
+}
+
+/// A `[run]` table (of a study or an identification): a scenario file's keys (the scenario
+/// defaults to drive-cycle), plus `set` (settings every run shares) and `record_hz`; relative
+/// paths are taken relative to `dir`.
+pub(crate) fn read_run(
+    run: toml::Table,
+    dir: &Path,
+    fail: &dyn Fn(String) -> IoError,
+) -> Result<(ScenarioFile, Vec<String>, Option<f64>), IoError> {
+    let mut run = run;
     let set = match run.remove("set") {
         None => Vec::new(),
         Some(toml::Value::Array(a)) => a
@@ -169,39 +197,27 @@ pub fn load_study(path: &Path) -> Result<Study, IoError> {
     let mut scenario: ScenarioFile = toml::Value::Table(run)
         .try_into()
         .map_err(|e: toml::de::Error| fail(format!("[run]: {}", e.message())))?;
-    let dir = path.parent().unwrap_or(Path::new("."));
     crate::scenario_file::resolve_paths(&mut scenario, dir);
-    let study = Study {
-        name: raw.name.unwrap_or_else(|| {
-            path.file_stem()
-                .and_then(|s| s.to_str())
-                .unwrap_or("study")
-                .to_string()
-        }),
-        run: scenario,
-        set,
-        record_hz,
-        sampling: raw.sampling,
-        parameters: raw.parameter,
-        metrics: raw.metrics.unwrap_or_default(),
-    };
-    check(&study).map_err(fail)?;
-    Ok(study)
+    Ok((scenario, set, record_hz))
+}
+
+/// Checks a study's or identification's name, which names its folder.
+pub(crate) fn check_name(name: &str) -> Result<(), String> {
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        || name.starts_with('.')
+    {
+        return Err(format!(
+            "name `{name}`: expected letters, digits, `-`, `_` or `.` (it names the output folder)"
+        ));
+    }
+    Ok(())
 }
 
 fn check(s: &Study) -> Result<(), String> {
-    if s.name.is_empty()
-        || !s
-            .name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-        || s.name.starts_with('.')
-    {
-        return Err(format!(
-            "name `{}`: expected letters, digits, `-`, `_` or `.` (it names the sweep's folder)",
-            s.name
-        ));
-    }
+    check_name(&s.name)?;
     if s.parameters.is_empty() {
         return Err("no [[parameter]]: a sweep varies at least one".into());
     }

@@ -343,6 +343,38 @@ pub fn apply(base: &VehicleParams, settings: &[Setting]) -> Result<VehicleParams
     Ok(p)
 }
 
+/// The number at `path` in `p` (one value: no `[*]`), with `--set`'s messages for a path that
+/// names nothing or no number.
+pub fn number_at(p: &VehicleParams, path: &str) -> Result<f64, IoError> {
+    // `PATH*=1` checks the path as `--set` does (a number there, or the closest key); its
+    // messages then name the path alone.
+    let named = |e: IoError| match e {
+        IoError::Content { message, .. } => IoError::content(format!("path {path}"), message),
+        other => other,
+    };
+    let s = parse_setting(&format!("{path}*=1")).map_err(named)?;
+    let mut tree = toml::Value::try_from(p)
+        .map_err(|e| IoError::content("--set", format!("the vehicle as TOML: {e}")))?;
+    apply_at(&mut tree, &s.path, &[], &s).map_err(named)?;
+    let mut v = &tree;
+    for seg in &s.path {
+        v = match seg {
+            Seg::Key(k) => v.get(k.as_str()),
+            Seg::Index(i) => v.get(*i),
+            Seg::All => None,
+        }
+        .ok_or_else(|| {
+            IoError::content(
+                format!("path {path}"),
+                "expected the path of one number (an index, not [*], for an array element)",
+            )
+        })?;
+    }
+    number(v).ok_or_else(|| {
+        IoError::content(format!("path {path}"), format!("{} is no number", kind(v)))
+    })
+}
+
 /// A preset or vehicle file with the `--set` texts `sets` applied, and what they changed.
 pub fn load(name_or_path: &str, sets: &[String]) -> Result<(VehicleParams, Vec<Change>), IoError> {
     let settings = sets
