@@ -480,6 +480,34 @@ mod tests {
     }
 
     #[test]
+    fn a_jump_on_one_side_does_not_become_the_slope() {
+        // r = p − 1 at 100 points, plus a jump of 5 for p above 1.0005 (a discrete event just
+        // past the optimum): the slope at p = 1 is 1, whichever side the jump is on.
+        for sign in [1.0, -1.0] {
+            let f = move |pts: &[Vec<f64>]| -> Result<Vec<Vec<f64>>, String> {
+                Ok(pts
+                    .iter()
+                    .map(|p| {
+                        let jump = if sign * (p[0] - 1.0) > 0.0005 {
+                            5.0
+                        } else {
+                            0.0
+                        };
+                        vec![p[0] - 1.0 + jump; 100]
+                    })
+                    .collect())
+            };
+            let b = [Bound { min: 0.0, max: 2.0 }];
+            let j = jacobian_p(&|pts| f(pts).ok(), &[1.0], &[0.0; 100], &b, 1e-3).unwrap();
+            assert!(
+                j.iter().all(|&d| (d - 1.0).abs() < 1e-9),
+                "{sign}: {}",
+                j[(0, 0)]
+            );
+        }
+    }
+
+    #[test]
     fn an_optimum_beyond_a_bound_stops_at_the_bound() {
         let (t, y) = decay(3.0, 0.7, 0.4, 0.0, 1);
         let f = model(&t, &y);

@@ -192,3 +192,32 @@ fn bad_identifications_name_the_file_field_and_value() {
         "{e}"
     );
 }
+
+#[test]
+fn a_parquet_trace_with_the_runs_own_column_names_is_fitted_exactly() {
+    // A run's own timeseries.parquet (as pandas would pass it on) is a measurement: noise-free,
+    // the fit lands on the true values.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    measured(d, &["chassis.mass_kg=12500", "chassis.cda_m2=6.1"], 1);
+    let pq = d.join("truth/timeseries.parquet");
+    let text = FIT
+        .replace(
+            "file = \"measured.csv\"",
+            &format!("file = {:?}", pq.to_str().unwrap()),
+        )
+        .replace(
+            "fuel_rate = \"fuel_rate_gps\"",
+            "speed = \"Vehicle_Speed_kmh\"\nfuel_rate = \"Engine_FuelRate_gps\"",
+        );
+    let o = identify(d, &text);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.join("ws/identify/bus/identify.json")).unwrap(),
+    )
+    .unwrap();
+    let value = |j: usize| json["parameters"][j]["value"].as_f64().unwrap();
+    assert!((value(0) / 12500.0 - 1.0).abs() < 1e-3, "mass {}", value(0));
+    assert!((value(1) / 6.1 - 1.0).abs() < 1e-3, "CdA {}", value(1));
+    assert!(json["objective"].as_f64().unwrap() < 1e-6, "{json}");
+}
