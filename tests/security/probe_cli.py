@@ -165,6 +165,43 @@ for mode in ["energy", "forward"]:
         case(f"identify {mode}: {path} in {lo} … {hi}", ["identify", "--quiet", fit])
 case("identify: not toml", ["identify", f("fit_bad.toml", "{{{")])
 case("identify: no file", ["identify", os.path.join(work, "nothing.toml")])
+# Optimisation (`drivelab optimize`): bad objectives, constraints, parameters and trajectories,
+# each with a small budget on a 5 s WOT run or a 1 s scripted launch.
+OPT = """[run]
+vehicle = "city-bus"
+scenario = "{scenario}"
+{run}
+[objective]
+{objective}
+{constraint}
+[optimizer]
+method = "{method}"
+max_evaluations = 12
+{parameter}
+"""
+WOT = 'from_kmh = 20\nduration_s = 5'
+P = '[[parameter]]\npath = "{path}"\nmin = {lo}\nmax = {hi}'
+T = '[[trajectory]]\ninput = "{input}"\nend_s = {end}\nknots = {knots}\nmin = {lo}\nmax = {hi}'
+for method in ["annealing", "nelder-mead", "particle-swarm", "gradient"]:
+    for label, scenario, run, objective, constraint, parameter in [
+        ("upshift", "wot", WOT, 'maximize = "final(Vehicle_Distance_m)"', "", P.format(path="tcu.upshift_rpm", lo=1300, hi=2700)),
+        ("huge bounds", "wot", WOT, 'maximize = "distance_km"', "", P.format(path="chassis.mass_kg", lo=-1e300, hi=1e300)),
+        ("unknown key", "wot", WOT, 'minimize = "fuel_kgg"', "", P.format(path="chassis.cda_m2", lo=1, hi=9)),
+        ("unknown signal", "wot", WOT, 'minimize = "max(Nothing)"', "", P.format(path="chassis.cda_m2", lo=1, hi=9)),
+        ("bad path", "wot", WOT, 'minimize = "fuel_kg"', "", P.format(path="chassis.nothing", lo=0, hi=1)),
+        ("nan constraint", "wot", WOT, 'minimize = "fuel_kg"', '[[constraint]]\nmetric = "distance_km"\nmin = nan', P.format(path="chassis.cda_m2", lo=1, hi=9)),
+        ("launch", "scripted", "", 'maximize = "final(Vehicle_Distance_m)"', '[[constraint]]\nmetric = "energy_kwh.clutch"\nmax = 0.001', T.format(input="clutch_pct", end=1, knots=5, lo=0, hi=100)),
+        ("launch gear", "scripted", "", 'maximize = "distance_km"', "", T.format(input="gear", end=1, knots=3, lo=-50, hi=50)),
+        ("launch huge", "scripted", "", 'maximize = "distance_km"', "", T.format(input="accel_pct", end=1e300, knots=3, lo=-1e300, hi=1e300)),
+        ("launch 1000 knots", "scripted", "", 'maximize = "distance_km"', "", T.format(input="accel_pct", end=1, knots=1000, lo=0, hi=100)),
+        ("trajectory on wot", "wot", WOT, 'maximize = "distance_km"', "", T.format(input="accel_pct", end=1, knots=3, lo=0, hi=100)),
+    ]:
+        opt = f(f"opt_{method}_{re.sub(r'[^a-z0-9]', '_', label)}.toml", OPT.format(
+            scenario=scenario, run=run, objective=objective, constraint=constraint, method=method, parameter=parameter))
+        case(f"optimize {method}: {label}", ["optimize", "--quiet", opt])
+case("optimize: not toml", ["optimize", f("opt_bad.toml", "{{{")])
+case("optimize: --method", ["optimize", opt, "--method", "x"])
+case("optimize: --starts 0", ["optimize", opt, "--starts", "0"])
 # Other commands.
 for args in [["check", "/dev/zero"], ["compare", work, work], ["report", os.path.join(work, "adir")],
              ["verify", work, work], ["import", "vecto", "/etc/passwd"], ["fmu", "--library", "/etc/passwd"],

@@ -13,6 +13,7 @@ pub mod energy;
 pub mod hils;
 pub mod least_squares;
 pub mod metrics;
+pub mod optimize;
 pub mod shifts;
 pub mod vecto_table;
 pub mod verify;

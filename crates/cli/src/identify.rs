@@ -51,7 +51,7 @@ use drivelab_io::{cycle_csv, results};
 use drivelab_sim::{DriveCycle, RunConfig, Simulation, VehicleParams};
 use rayon::prelude::*;
 
-use crate::{apply_scenario, RunArgs};
+use crate::RunArgs;
 
 #[derive(Args, Clone)]
 pub struct IdentifyArgs {
@@ -241,15 +241,7 @@ fn setup(
     id: Identification,
     workspace: &std::path::Path,
 ) -> Result<Setup, Box<dyn std::error::Error>> {
-    let mut args = RunArgs {
-        workspace: workspace.to_path_buf(),
-        quiet: true,
-        ..RunArgs::default()
-    };
-    apply_scenario(&mut args, id.run.clone());
-    if let Some(hz) = id.record_hz {
-        args.record_hz = hz;
-    }
+    let mut args = crate::run_args_from(id.run.clone(), id.record_hz, workspace);
     if !matches!(args.mode.as_str(), "forward" | "energy") {
         return Err(format!("[run] mode `{}`: expected `forward` or `energy`", args.mode).into());
     }

@@ -11,6 +11,7 @@ mod compare;
 mod fmu;
 mod hils;
 mod identify;
+mod optimize;
 mod realtime;
 mod run_row;
 mod serve;
@@ -148,6 +149,14 @@ enum Command {
   drivelab identify examples/identify/city_bus_mass_cda.toml
   drivelab identify fit.toml -j 2 --out out/fit")]
     Identify(identify::IdentifyArgs),
+    /// Optimise vehicle parameters and driver-input trajectories for a metric of a run, under
+    /// constraints: simulated annealing, Nelder-Mead, particle swarm or gradient (L-BFGS),
+    /// multi-start, seeded; the best point's run, a convergence plot, every evaluation.
+    #[command(after_help = "Examples:
+  drivelab optimize examples/optimize/upshift_wot.toml
+  drivelab optimize examples/optimize/upshift_wot.toml --method gradient
+  drivelab optimize examples/optimize/launch_city_bus.toml -j 2 --seed 3")]
+    Optimize(optimize::OptimizeArgs),
     /// Compare the summaries of two or more runs side by side, with deltas to the first.
     #[command(
         after_help = "Examples:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus\n  drivelab compare out/* --format csv > runs.csv"
@@ -317,6 +326,11 @@ struct RunArgs {
     /// Do not print the summary table.
     #[arg(long)]
     quiet: bool,
+    /// scripted: inputs given in memory as (column, times, values), linear between the
+    /// times (`drivelab optimize`'s trajectories), with those of `--inputs`; a column given in
+    /// both is taken from here.
+    #[arg(skip)]
+    input_tables: Vec<(String, Vec<f64>, Vec<f64>)>,
 }
 
 impl RunArgs {
@@ -362,6 +376,7 @@ impl Default for RunArgs {
             faults: vec![],
             without_hybrid: false,
             quiet: false,
+            input_tables: Vec::new(),
         }
     }
 }
@@ -410,6 +425,7 @@ fn main() -> ExitCode {
         Command::Compare { runs, format, all } => compare(&runs, format, all),
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Identify(a) => identify::identify(&a),
+        Command::Optimize(a) => optimize::optimize(&a),
         Command::Report { runs, out } => report(&runs, out),
         Command::Check { vehicle } => check(&vehicle),
         Command::Import {
@@ -706,8 +722,23 @@ fn run_scenario(
             cfg,
         )?,
         "scripted" => {
-            let path = a.inputs.as_ref().ok_or("--scenario scripted needs --inputs FILE.csv (time_s, then accel_pct, brake_pct, clutch_pct, gear or signal names)")?;
-            let inputs = time_table::load_time_tables(path)?;
+            let mut inputs = match &a.inputs {
+                Some(path) => time_table::load_time_tables(path)?,
+                None if a.input_tables.is_empty() => return Err("--scenario scripted needs --inputs FILE.csv (time_s, then accel_pct, brake_pct, clutch_pct, gear or signal names)".into()),
+                None => Vec::new(),
+            };
+            inputs.retain(|(c, _)| !a.input_tables.iter().any(|(d, _, _)| d == c));
+            for (c, t, v) in &a.input_tables {
+                inputs.push((
+                    c.clone(),
+                    drivelab_core::table::Table1D::new(
+                        c,
+                        t.clone(),
+                        v.clone(),
+                        drivelab_core::table::Extrapolation::Clamp,
+                    )?,
+                ));
+            }
             scripted::run(
                 params,
                 &scripted::Scripted {
@@ -803,6 +834,25 @@ fn with_scenario_file(a: &RunArgs) -> Result<RunArgs, Box<dyn std::error::Error>
     };
     apply_scenario(&mut a, scenario_file::load_scenario_file(&path)?);
     Ok(a)
+}
+
+/// The run arguments of a study's, identification's or optimisation's `[run]`: quiet, in
+/// `workspace`, the scenario file's keys and the recording rate applied.
+pub(crate) fn run_args_from(
+    run: scenario_file::ScenarioFile,
+    record_hz: Option<f64>,
+    workspace: &std::path::Path,
+) -> RunArgs {
+    let mut a = RunArgs {
+        workspace: workspace.to_path_buf(),
+        quiet: true,
+        ..RunArgs::default()
+    };
+    apply_scenario(&mut a, run);
+    if let Some(hz) = record_hz {
+        a.record_hz = hz;
+    }
+    a
 }
 
 /// The settings of a scenario file (or a study's `[run]`) over the flags of `a`.
@@ -1127,10 +1177,18 @@ type Prepared =
 
 /// The vehicle and the run configuration of `a`, and what `--set` and `--payload-kg` changed.
 fn prepare(a: &RunArgs) -> Prepared {
+    prepare_with(a, true)
+}
+
+/// [`prepare`], printing the vehicle's consistency warnings or not (a search runs the same
+/// vehicle thousands of times: they are printed once).
+fn prepare_with(a: &RunArgs, warn: bool) -> Prepared {
     let (mut params, changes) =
         load_vehicle(&a.vehicle, a.mission.as_deref(), a.payload_kg, &a.sets)?;
-    for w in drivelab_sim::consistency::warnings(&params) {
-        eprintln!("warning: {}: {w}", a.vehicle);
+    if warn {
+        for w in drivelab_sim::consistency::warnings(&params) {
+            eprintln!("warning: {}: {w}", a.vehicle);
+        }
     }
     if a.without_hybrid {
         params = params.without_hybrid();
@@ -1153,14 +1211,23 @@ fn prepare(a: &RunArgs) -> Prepared {
     Ok((params, cfg, changes))
 }
 
-fn finish_run(
+/// A run evaluated in memory: its summary (as `summary.json` holds it), the run and the
+/// scenario's outcome; nothing written.
+pub(crate) struct Evaluated {
+    pub json: serde_json::Value,
+    pub summary: Summary,
+    pub result: RunResult,
+    pub outcome: Option<Outcome>,
+}
+
+/// Runs `a`'s scenario on `params` and summarises it (what `drivelab run` writes, in memory).
+pub(crate) fn evaluate(
     a: &RunArgs,
     params: &VehicleParams,
     cfg: &RunConfig,
     changes: &[vehicle_settings::Change],
-    out: &std::path::Path,
     watch: Watch,
-) -> Result<Executed, Box<dyn std::error::Error>> {
+) -> Result<Evaluated, Box<dyn std::error::Error>> {
     let ScenarioRun {
         result,
         wall,
@@ -1199,6 +1266,28 @@ fn finish_run(
             json[*name] = section.clone();
         }
     }
+    Ok(Evaluated {
+        json,
+        summary,
+        result,
+        outcome,
+    })
+}
+
+fn finish_run(
+    a: &RunArgs,
+    params: &VehicleParams,
+    cfg: &RunConfig,
+    changes: &[vehicle_settings::Change],
+    out: &std::path::Path,
+    watch: Watch,
+) -> Result<Executed, Box<dyn std::error::Error>> {
+    let Evaluated {
+        json,
+        summary,
+        result,
+        outcome,
+    } = evaluate(a, params, cfg, changes, watch)?;
     save_outputs(out, &json, &summary, &result.trace, params)?;
     let hz = match result.trace.time.as_slice() {
         [t0, t1, ..] if t1 > t0 => (1.0 / (t1 - t0) * 10.0).round() / 10.0,

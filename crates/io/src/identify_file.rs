@@ -319,7 +319,14 @@ fn check(id: &Identification) -> Result<(), String> {
     if id.parameters.is_empty() {
         return Err("no [[parameter]]: an identification fits at least one".into());
     }
-    for (i, p) in id.parameters.iter().enumerate() {
+    check_parameters(&id.parameters, "fitted")?;
+    Ok(())
+}
+
+/// Checks bounded parameters (of an identification or an optimisation): a path, finite
+/// min < max, a start within them, no path twice.
+pub(crate) fn check_parameters(parameters: &[FitParameter], verb: &str) -> Result<(), String> {
+    for (i, p) in parameters.iter().enumerate() {
         let at = format!("parameter {} ({})", i + 1, p.path);
         if p.path.is_empty() || p.path.contains('=') {
             return Err(format!(
@@ -341,8 +348,8 @@ fn check(id: &Identification) -> Result<(), String> {
                 ));
             }
         }
-        if id.parameters[..i].iter().any(|q| q.path == p.path) {
-            return Err(format!("{at}: the path is fitted twice"));
+        if parameters[..i].iter().any(|q| q.path == p.path) {
+            return Err(format!("{at}: the path is {verb} twice"));
         }
     }
     Ok(())

@@ -17,6 +17,7 @@ pub mod fastsim;
 pub mod identify_file;
 pub mod measurement;
 pub mod mission_csv;
+pub mod optimize_file;
 pub mod results;
 pub mod scenario_file;
 pub mod study_file;

@@ -79,6 +79,19 @@ pub fn load_measurement(path: &Path, time: &str, columns: &[&str]) -> Result<Mea
     })
 }
 
+/// Where each of `names` is among the file's columns `have` (a missing one is an error naming
+/// the closest column there).
+fn column_indices(have: &[String], names: &[&str], source: &str) -> Result<Vec<usize>, IoError> {
+    names
+        .iter()
+        .map(|n| {
+            have.iter()
+                .position(|h| h == n)
+                .ok_or_else(|| missing(have, n, source))
+        })
+        .collect()
+}
+
 fn missing(have: &[String], want: &str, source: &str) -> IoError {
     let close = have
         .iter()
@@ -117,14 +130,7 @@ fn csv_columns(text: &str, names: &[&str], source: &str) -> Result<Vec<Vec<f64>>
     let (mut rdr, headers) = crate::error::csv_with_headers(text, source)?;
     crate::error::check_columns(&headers, None, source)?;
     let have: Vec<String> = headers.iter().map(String::from).collect();
-    let idx = names
-        .iter()
-        .map(|n| {
-            have.iter()
-                .position(|h| h == n)
-                .ok_or_else(|| missing(&have, n, source))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let idx = column_indices(&have, names, source)?;
     let mut cols = vec![Vec::new(); names.len()];
     for (k, rec) in rdr.records().enumerate() {
         let line = format!("line {}", k + 2);
@@ -161,14 +167,7 @@ fn parquet_columns(bytes: Vec<u8>, names: &[&str], source: &str) -> Result<Vec<V
         .iter()
         .map(|c| c.path().string())
         .collect();
-    let idx = names
-        .iter()
-        .map(|n| {
-            have.iter()
-                .position(|h| h == n)
-                .ok_or_else(|| missing(&have, n, source))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let idx = column_indices(&have, names, source)?;
     let mut cols = vec![Vec::new(); names.len()];
     for (k, row) in reader.get_row_iter(None).map_err(perr)?.enumerate() {
         let row = row.map_err(perr)?;

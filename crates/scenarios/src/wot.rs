@@ -2,11 +2,12 @@
 //!
 //! The accelerator is held at 100 % (a bus override of `Driver_AccelPedal_pct`, brakes at 0)
 //! from standstill, or from `from_kmh` in the gear the shift controller would hold there, for
-//! `duration_s`; the driver still works the clutch at launch and the shift controller shifts.
+//! `duration_s` (5 to 3600 s); the driver still works the clutch at launch and the shift controller shifts.
 //! Reported: times 0→30, 0→50, 0→80 km/h, elasticity 30→80 and 60→80 km/h (between the first
 //! crossings of the two speeds in this run), distance after 10 s and 30 s, the highest speed
 //! reached and the speed held over the last 10 s (the steady top speed, if the run is long
-//! enough to reach it). Speeds never reached are reported as `null`.
+//! enough to reach it; `null` for a run shorter than 10 s). Speeds never reached and
+//! distances past the run's end are reported as `null`.
 
 use drivelab_core::signal::Override;
 use drivelab_core::units::{KMH_TO_MPS, RPM_TO_RADPS};
@@ -78,11 +79,11 @@ pub fn run(params: &VehicleParams, s: &Wot, base: &RunConfig) -> Result<Outcome,
             "a start speed in [0, 200) km/h",
         ));
     }
-    if !(s.duration_s >= 30.0 && s.duration_s <= 3600.0) {
+    if !(s.duration_s >= 5.0 && s.duration_s <= 3600.0) {
         return Err(CoreError::param(
             "duration-s",
             s.duration_s,
-            "a run of 30 to 3600 s",
+            "a run of 5 to 3600 s",
         ));
     }
     if !(s.pedal_pct > 0.0 && s.pedal_pct <= 100.0) {
@@ -139,7 +140,7 @@ pub fn run(params: &VehicleParams, s: &Wot, base: &RunConfig) -> Result<Outcome,
         "distance_10s_m": dist(10.0),
         "distance_30s_m": dist(30.0),
         "top_speed_kmh": r6(v.iter().copied().fold(0.0, f64::max)),
-        "speed_last_10s_kmh": r6(held),
+        "speed_last_10s_kmh": if t_end >= 10.0 { Some(r6(held)) } else { None },
     });
     Ok(Outcome {
         name: "wot",

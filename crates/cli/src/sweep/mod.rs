@@ -22,7 +22,7 @@
 pub mod report;
 pub mod sampling;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
@@ -32,7 +32,7 @@ use drivelab_io::study_file::{self, Study};
 use drivelab_io::table_file::{Cells, Table};
 use rayon::prelude::*;
 
-use crate::{apply_scenario, execute, RunArgs, Source};
+use crate::{execute, Source};
 
 /// The metrics tabulated when a study names none.
 pub const DEFAULT_METRICS: &[&str] = &[
@@ -81,20 +81,6 @@ fn settings(study: &Study, values: &[f64]) -> Vec<String> {
         .collect()
 }
 
-/// The run arguments of the study's run (before a variant's settings).
-fn base_args(study: &Study, workspace: &Path) -> RunArgs {
-    let mut a = RunArgs {
-        workspace: workspace.to_path_buf(),
-        quiet: true,
-        ..RunArgs::default()
-    };
-    apply_scenario(&mut a, study.run.clone());
-    if let Some(hz) = study.record_hz {
-        a.record_hz = hz;
-    }
-    a
-}
-
 /// A variant's outcome: done (its summary) or failed (why).
 enum Outcome {
     Done(serde_json::Value),
@@ -102,7 +88,7 @@ enum Outcome {
 }
 
 /// The value at a dotted key of a summary (`energy_kwh.aero`, `shifts.per_shift.0.jerk`).
-fn lookup<'a>(v: &'a serde_json::Value, key: &str) -> Option<&'a serde_json::Value> {
+pub(crate) fn lookup<'a>(v: &'a serde_json::Value, key: &str) -> Option<&'a serde_json::Value> {
     key.split('.').try_fold(v, |v, k| match v {
         serde_json::Value::Object(m) => m.get(k),
         serde_json::Value::Array(a) => k.parse::<usize>().ok().and_then(|i| a.get(i)),
@@ -110,7 +96,7 @@ fn lookup<'a>(v: &'a serde_json::Value, key: &str) -> Option<&'a serde_json::Val
     })
 }
 
-fn number(v: Option<&serde_json::Value>) -> Option<f64> {
+pub(crate) fn number(v: Option<&serde_json::Value>) -> Option<f64> {
     match v? {
         serde_json::Value::Number(n) => n.as_f64(),
         serde_json::Value::Bool(b) => Some(f64::from(u8::from(*b))),
@@ -136,7 +122,7 @@ pub fn sweep(a: &SweepArgs) -> Result<(), Box<dyn std::error::Error>> {
     let study_name = a.study.display().to_string();
     let points = sampling::variants(&study);
     let plans: Vec<Vec<String>> = points.iter().map(|v| settings(&study, v)).collect();
-    let base = base_args(&study, &a.workspace);
+    let base = crate::run_args_from(study.run.clone(), study.record_hz, &a.workspace);
     // Every variant is checked before any runs: a bad path or value stops the study at once
     // with the reader's message.
     for (i, sets) in plans.iter().enumerate() {
@@ -352,37 +338,42 @@ fn warn_missing_metrics(outcomes: &[Outcome], metrics: &[String]) {
     }) else {
         return;
     };
-    let keys: Vec<String> = drivelab_report::flatten(first, "")
-        .into_iter()
-        .map(|(k, _)| k)
-        .collect();
     for m in metrics {
         let any = outcomes.iter().any(|o| match o {
             Outcome::Done(s) => lookup(s, m).is_some(),
             Outcome::Failed(_) => false,
         });
         if !any {
-            let mut near: Vec<(f64, &String)> = keys
-                .iter()
-                .map(|k| (strsim::jaro_winkler(m, k), k))
-                .filter(|(s, _)| *s > 0.8)
-                .collect();
-            near.sort_by(|a, b| b.0.total_cmp(&a.0));
-            let hint = near
-                .iter()
-                .take(3)
-                .map(|(_, k)| k.as_str())
-                .collect::<Vec<_>>()
-                .join(", ");
             eprintln!(
                 "warning: metric `{m}` is in no run's summary.json{}",
-                if hint.is_empty() {
-                    String::new()
-                } else {
-                    format!(" (did you mean {hint}?)")
-                }
+                closest_keys(first, m)
             );
         }
+    }
+}
+
+/// " (did you mean K1, K2?)": the summary's keys closest to `key`, or nothing.
+pub(crate) fn closest_keys(summary: &serde_json::Value, key: &str) -> String {
+    let keys: Vec<String> = drivelab_report::flatten(summary, "")
+        .into_iter()
+        .map(|(k, _)| k)
+        .collect();
+    let mut near: Vec<(f64, &String)> = keys
+        .iter()
+        .map(|k| (strsim::jaro_winkler(key, k), k))
+        .filter(|(s, _)| *s > 0.8)
+        .collect();
+    near.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let hint = near
+        .iter()
+        .take(3)
+        .map(|(_, k)| k.as_str())
+        .collect::<Vec<_>>()
+        .join(", ");
+    if hint.is_empty() {
+        String::new()
+    } else {
+        format!(" (did you mean {hint}?)")
     }
 }
 
