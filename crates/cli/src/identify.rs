@@ -376,14 +376,7 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Box<dyn std::error::Error>> {
                 max: p.max,
             })
             .collect();
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| format!("cannot start {jobs} threads: {e}"))?;
+    let (pool, _) = crate::thread_pool(a.jobs)?;
     let runs = std::sync::atomic::AtomicUsize::new(0);
     // A spinner on a terminal (indicatif draws nothing where stderr is none).
     let bar = if a.quiet {

@@ -836,6 +836,19 @@ fn with_scenario_file(a: &RunArgs) -> Result<RunArgs, Box<dyn std::error::Error>
     Ok(a)
 }
 
+/// A pool of `jobs` threads (default: the cores) for the runs of a sweep, fit or search, and
+/// its size.
+pub(crate) fn thread_pool(jobs: Option<usize>) -> Result<(rayon::ThreadPool, usize), String> {
+    let jobs = jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| format!("cannot start {jobs} threads: {e}"))?;
+    Ok((pool, jobs))
+}
+
 /// The run arguments of a study's, identification's or optimisation's `[run]`: quiet, in
 /// `workspace`, the scenario file's keys and the recording rate applied.
 pub(crate) fn run_args_from(

@@ -265,14 +265,7 @@ pub fn optimize(a: &OptimizeArgs) -> Result<(), Box<dyn std::error::Error>> {
         .map_err(|e| format!("{file}: the start: {e}"))?;
     let j0 = p.signed(p0.metric);
     let scale = if j0 != 0.0 { j0.abs() } else { 1.0 };
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| format!("cannot start {jobs} threads: {e}"))?;
+    let (pool, jobs) = crate::thread_pool(a.jobs)?;
     let runs = AtomicUsize::new(0);
     let failures = std::sync::Mutex::new(Vec::<String>::new());
     let total = spec.starts * spec.max_evaluations;
@@ -336,7 +329,7 @@ pub fn optimize(a: &OptimizeArgs) -> Result<(), Box<dyn std::error::Error>> {
         best_args.inputs = Some(path);
     }
     best_args.out = Some(out.join("best"));
-    let executed = crate::execute(&best_args, crate::Source::Cli, None, None)
+    crate::execute(&best_args, crate::Source::Cli, None, None)
         .map_err(|e| format!("{file}: the best point's run: {e}"))?;
     write(
         &p,
@@ -347,7 +340,6 @@ pub fn optimize(a: &OptimizeArgs) -> Result<(), Box<dyn std::error::Error>> {
         started.elapsed().as_secs_f64(),
         &failures,
     )?;
-    let _ = executed;
     let verb = if p.opt.maximize { "max" } else { "min" };
     let held = p
         .opt

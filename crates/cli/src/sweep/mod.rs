@@ -170,14 +170,7 @@ pub fn sweep(a: &SweepArgs) -> Result<(), Box<dyn std::error::Error>> {
         .filter(|&i| outcomes[i].is_none())
         .collect();
     let kept = plans.len() - todo.len();
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| format!("cannot start {jobs} threads: {e}"))?;
+    let (pool, jobs) = crate::thread_pool(a.jobs)?;
     let bar = indicatif::ProgressBar::new(plans.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
