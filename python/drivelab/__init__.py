@@ -21,13 +21,15 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Union
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Union
 
 import numpy as np
-import pandas as pd
 
 from . import _drivelab
 from ._drivelab import DrivelabError
+
+if TYPE_CHECKING:  # pandas is imported on first use: `import drivelab` stays quick.
+    import pandas as pd
 
 __all__ = [
     "DrivelabError",
@@ -120,6 +122,8 @@ class Result:
     def trace(self) -> pd.DataFrame:
         """The trace as a DataFrame: ``time_s`` and one column per recorded signal."""
         if self._trace is None:
+            import pandas as pd
+
             self._trace = pd.DataFrame(self.arrays, copy=False)
         return self._trace
 
@@ -263,6 +267,8 @@ def sweep(
     """``drivelab sweep``: runs every variant of a study (TOML file, or its dict) on ``jobs``
     threads and returns its table (what ``table.csv`` holds); ``df.attrs["folder"]`` is the
     sweep's folder. A stopped sweep resumes."""
+    import pandas as pd
+
     folder = _drivelab.run_sweep(_study_path(study, "study"), _workspace(workspace), jobs, fresh)
     df = pd.read_csv(Path(folder) / "table.csv")
     df.attrs["folder"] = folder

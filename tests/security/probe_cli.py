@@ -202,6 +202,24 @@ for method in ["annealing", "nelder-mead", "particle-swarm", "gradient"]:
 case("optimize: not toml", ["optimize", f("opt_bad.toml", "{{{")])
 case("optimize: --method", ["optimize", opt, "--method", "x"])
 case("optimize: --starts 0", ["optimize", opt, "--starts", "0"])
+# MDF4 export of broken run folders: none, no trace, a trace of garbage, no vehicle file.
+broken = os.path.join(work, "broken")
+os.makedirs(broken, exist_ok=True)
+for label, files in [
+    ("empty folder", {}),
+    ("summary only", {"summary.json": "{}"}),
+    ("bad trace", {"summary.json": "{}", "timeseries.csv": "time_s,x\n0,nan\n1,2,3\n", "vehicle.toml": PRESET}),
+    ("no vehicle", {"summary.json": "{}", "timeseries.csv": "time_s,Vehicle_Speed_kmh\n0,0\n1,1\n"}),
+    ("bad vehicle", {"summary.json": "{}", "timeseries.csv": "time_s,Vehicle_Speed_kmh\n0,0\n", "vehicle.toml": "[chassis]\nmass_kg = -1\n"}),
+]:
+    d = os.path.join(broken, re.sub(r"[^a-z]", "_", label))
+    os.makedirs(d, exist_ok=True)
+    for name, text in files.items():
+        with open(os.path.join(d, name), "w") as fh:
+            fh.write(text)
+    case(f"export mdf4: {label}", ["export", "mdf4", d])
+case("export: unknown format", ["export", "mdf3", work])
+case("export mdf4: out in a missing folder", ["export", "mdf4", broken, "-o", "/nonexistent/dir/x.mf4"])
 # Other commands.
 for args in [["check", "/dev/zero"], ["compare", work, work], ["report", os.path.join(work, "adir")],
              ["verify", work, work], ["import", "vecto", "/etc/passwd"], ["fmu", "--library", "/etc/passwd"],

@@ -8,6 +8,7 @@
 //! time, run id, file sizes, the raw operating-point histogram, every shift one by one — is
 //! left out unless `--all`.
 
+use drivelab_report::round4;
 use std::path::PathBuf;
 
 use clap::ValueEnum;
@@ -84,27 +85,6 @@ pub fn unit(key: &str) -> &'static str {
         }
     }
     ""
-}
-
-/// `x` to 4 significant digits, without trailing zeros.
-pub(crate) fn round4(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    if x.fract() == 0.0 && x.abs() < 1e9 {
-        return format!("{x}");
-    }
-    let mag = x.abs().log10().floor() as i32;
-    if !(-3..9).contains(&mag) {
-        return format!("{x:.3e}");
-    }
-    let decimals = (3 - mag).max(0) as usize;
-    let s = format!("{x:.decimals$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
 }
 
 fn text(v: &Value) -> String {
@@ -304,6 +284,7 @@ pub fn render(runs: &[PathBuf], summaries: &[Value], format: Format, all: bool) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use drivelab_report::round4;
 
     #[test]
     fn rounds_to_four_significant_digits() {

@@ -504,15 +504,14 @@ async fn start_run(State(s): S, body: Bytes) -> ApiResult {
                 listed = format!("{} ({variant})", r.vehicle);
             }
         }
-        let mut a = crate::RunArgs {
+        let mut a = crate::RunRequest {
             vehicle: vehicle_arg,
             scenario: r.scenario.clone(),
             cycle: cycle.clone(),
             mission: r.mission.clone(),
             workspace: s.workspace.clone(),
             record: Some("all".into()),
-            quiet: true,
-            ..crate::RunArgs::default()
+            ..crate::RunRequest::default()
         };
         let st = &r.settings;
         if let Some(x) = st.speed_kmh {

@@ -106,7 +106,7 @@ pub fn parse_speed(s: &str) -> Result<Option<f64>, String> {
 pub fn start(
     registry: &Registry,
     id: i64,
-    args: crate::RunArgs,
+    args: crate::RunRequest,
     speed: Option<f64>,
     catalog: drivelab_io::catalog::Catalog,
 ) -> Arc<LiveRun> {
