@@ -23,6 +23,16 @@ for (const file of reports) {
     const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
     let n = 0; for (let i = 3; i < d.length; i += 4) if (d[i] !== 0) n++; return n;
   }));
+  // The axis switch: missions open on distance, the rest on time; the other redraws every
+  // chart on its axis. The gear table lists the gears driven.
+  const axis = await page.evaluate(() => document.querySelector("#axis input:checked")?.value);
+  const other = axis === "distance" ? "time" : "distance";
+  await page.locator(`#axis input[value=${other}]`).check();
+  await page.waitForTimeout(300);
+  const redrawn = await page.locator(".uplot canvas").count();
+  const label = await page.evaluate(() => document.querySelector(".uplot .u-label")?.textContent || "");
+  await page.locator(`#axis input[value=${axis}]`).check();
+  const gearRows = await page.locator("#gears tr").count();
   const name = path.basename(path.dirname(path.resolve(file))) + "-" + path.basename(file, ".html");
   await page.screenshot({ path: path.join(outDir, name + ".png"), fullPage: true });
   const problems = [];
@@ -30,8 +40,13 @@ for (const file of reports) {
   if (uplots < 6) problems.push(`only ${uplots} time charts drawn`);
   if (plain !== 2 || painted.some((n) => n < 2000)) problems.push(`map/audit canvases not painted: ${painted}`);
   if (rows < 20) problems.push(`summary has ${rows} rows`);
+  const mission = file.includes("mission");
+  if (mission && axis !== "distance") problems.push(`a mission report opens on ${axis}`);
+  if (redrawn !== uplots || !label.startsWith(other === "distance" ? "distance" : "time"))
+    problems.push(`switching to ${other}: ${redrawn} charts, first axis label "${label}"`);
+  if (gearRows < 3) problems.push(`gear table has ${gearRows} rows`);
   if (problems.length) { failed++; console.log(`FAIL ${file}: ${problems.join("; ")}`); }
-  else { passed++; console.log(`ok   ${file}: ${uplots} charts, ${rows} summary rows, canvases ${painted}`); }
+  else { passed++; console.log(`ok   ${file}: ${uplots} charts (${axis} axis, ${other} too), ${rows} summary rows, ${gearRows - 1} gears, canvases ${painted}`); }
   await page.close();
 }
 await browser.close();

@@ -232,7 +232,7 @@ impl Catalog {
     /// rows of earlier runs that wrote the same folder (their files are being overwritten); a
     /// run without a folder (one that could not start) replaces nothing.
     pub fn start(&self, r: &NewRun) -> Result<i64, String> {
-        let dir = r.dir.display().to_string();
+        let dir = stored_dir(r.dir);
         let settings = r.settings.to_string();
         self.write(|tx| {
             if r.source == "cli" && !dir.is_empty() {
@@ -261,7 +261,7 @@ impl Catalog {
 
     /// Sets the folder of run `id` (UI runs learn it from their id).
     pub fn set_dir(&self, id: i64, dir: &Path) -> Result<(), String> {
-        let dir = dir.display().to_string();
+        let dir = stored_dir(dir);
         self.write(|tx| {
             tx.execute("UPDATE runs SET dir = ?2 WHERE id = ?1", params![id, dir])
                 .map(|_| ())
@@ -402,9 +402,45 @@ impl Catalog {
     }
 }
 
+/// A run's folder as the catalog keeps it: absolute (against this process's working
+/// directory, without resolving links), so that a server or a reader started anywhere finds a
+/// run made from any other directory; empty stays empty (a run that could not start).
+fn stored_dir(dir: &Path) -> String {
+    if dir.as_os_str().is_empty() {
+        return String::new();
+    }
+    std::path::absolute(dir)
+        .unwrap_or_else(|_| dir.to_path_buf())
+        .display()
+        .to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A relative folder is kept absolute: a reader in another directory finds it.
+    #[test]
+    fn folders_are_kept_absolute() {
+        let ws = tempfile::tempdir().unwrap();
+        let c = Catalog::open(ws.path()).unwrap();
+        let s = serde_json::json!({});
+        let rel = Path::new("some-ws/city-bus-manhattan_bus");
+        let id = c.start(&new_run(rel, &s)).unwrap();
+        let cwd = std::env::current_dir().unwrap();
+        let listed = c.list().unwrap();
+        assert_eq!(Path::new(&listed[0].dir), cwd.join(rel));
+        c.set_dir(id, Path::new("other/dir")).unwrap();
+        assert_eq!(Path::new(&c.list().unwrap()[0].dir), cwd.join("other/dir"));
+        let none = c.start(&new_run(Path::new(""), &s)).unwrap();
+        let row = c
+            .list()
+            .unwrap()
+            .into_iter()
+            .find(|r| r.id == none)
+            .unwrap();
+        assert_eq!(row.dir, "");
+    }
 
     fn new_run<'a>(dir: &'a Path, settings: &'a serde_json::Value) -> NewRun<'a> {
         NewRun {

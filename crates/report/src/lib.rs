@@ -13,6 +13,8 @@
 //! Rendering is a pure function of the runs; writing the file is `drivelab-io`'s job.
 
 pub mod decimate;
+pub mod derived;
+pub mod units;
 
 use drivelab_core::trace::Trace;
 use drivelab_core::units::{NewtonMeters, RadPerSec};
@@ -61,6 +63,7 @@ const CHARTS: &[(&str, &str, &str)] = &[
         "-",
     ),
     ("Drive shaft torque", "DriveShaft_Torque_Nm", "N·m"),
+    ("Road grade", "Road_Grade_pct", "%"),
     ("Battery state of charge (hybrids)", "Battery_Soc_pct", "%"),
     ("Machine torque (hybrids)", "Em_Torque_Nm", "N·m"),
     (
@@ -146,7 +149,50 @@ fn sample(time: &[f64], y: &[f64], t: f64) -> Option<f64> {
     Some(y[i - 1] + f * (y[i] - y[i - 1]))
 }
 
-/// Common time grid (the longest run's, decimated) and each chart's series on it.
+/// Derived charts: (title, unit, how a run's column is made).
+type Derive = fn(&Trace) -> Option<Vec<f64>>;
+const DERIVED: &[(&str, &str, Derive)] = &[
+    ("Altitude (from the road grade)", "m", derived::altitude_m),
+    ("Cumulative fuel", "kg", derived::cumulative_fuel_kg),
+];
+
+/// A chart's columns: each run's own samples (on its own time), with a label and dash.
+struct Lines<'a> {
+    title: &'a str,
+    unit: &'a str,
+    lines: Vec<(String, std::borrow::Cow<'a, [f64]>, &'a Trace, bool)>,
+}
+
+fn chart_lines(runs: &[RunData]) -> Vec<Lines<'_>> {
+    let mut out = Vec::new();
+    for (title, signal, unit) in CHARTS {
+        let mut lines = Vec::new();
+        for r in runs {
+            if let Some(col) = r.trace.column(signal) {
+                lines.push((r.name.clone(), col.into(), &r.trace, false));
+            }
+            if *signal == "Vehicle_Speed_kmh" {
+                if let Some(col) = r.trace.column("Cycle_TargetSpeed_kmh") {
+                    lines.push((format!("{} target", r.name), col.into(), &r.trace, true));
+                }
+            }
+        }
+        out.push(Lines { title, unit, lines });
+    }
+    for (title, unit, derive) in DERIVED {
+        let lines = runs
+            .iter()
+            .filter_map(|r| derive(&r.trace).map(|c| (r.name.clone(), c.into(), &r.trace, false)))
+            .collect();
+        out.push(Lines { title, unit, lines });
+    }
+    out.retain(|l| !l.lines.is_empty());
+    out
+}
+
+/// Each chart on two common axes: the time grid of the longest run (decimated), and a
+/// distance grid (km) on which every run is sampled where it first reached each distance
+/// ([`derived::times_at_distances`]; null where a run has no distance trace or ended before).
 fn charts(runs: &[RunData]) -> Value {
     let longest = runs
         .iter()
@@ -156,33 +202,50 @@ fn charts(runs: &[RunData]) -> Value {
     };
     let stride = base.trace.time.len().div_ceil(MAX_POINTS).max(1);
     let grid: Vec<f64> = base.trace.time.iter().step_by(stride).copied().collect();
-    let mut out = Vec::new();
-    for (title, signal, unit) in CHARTS {
-        let mut series = Vec::new();
-        for r in runs {
-            if let Some(col) = r.trace.column(signal) {
-                let ys: Vec<Value> = grid
-                    .iter()
-                    .map(|&t| sample(&r.trace.time, col, t).map_or(Value::Null, |v| json!(v)))
-                    .collect();
-                series.push(json!({"label": r.name, "data": ys}));
-            }
-            if *signal == "Vehicle_Speed_kmh" {
-                if let Some(col) = r.trace.column("Cycle_TargetSpeed_kmh") {
-                    let ys: Vec<Value> = grid
-                        .iter()
-                        .map(|&t| sample(&r.trace.time, col, t).map_or(Value::Null, |v| json!(v)))
-                        .collect();
-                    series.push(
-                        json!({"label": format!("{} target", r.name), "data": ys, "dash": true}),
-                    );
-                }
-            }
-        }
-        if !series.is_empty() {
-            out.push(json!({"title": title, "unit": unit, "x": grid, "series": series}));
-        }
-    }
+    let far = runs
+        .iter()
+        .filter_map(|r| {
+            r.trace
+                .column(derived::DISTANCE)
+                .and_then(|s| s.last().copied())
+        })
+        .fold(0.0, f64::max);
+    let n_d = grid.len().clamp(2, MAX_POINTS);
+    let dgrid: Vec<f64> = (0..n_d)
+        .map(|k| far * k as f64 / (n_d - 1) as f64)
+        .collect();
+    let at_d: Vec<Option<Vec<Option<f64>>>> = runs
+        .iter()
+        .map(|r| derived::times_at_distances(&r.trace, &dgrid))
+        .collect();
+    let at_of = |tr: &Trace| {
+        runs.iter()
+            .position(|r| std::ptr::eq(&r.trace, tr))
+            .and_then(|i| at_d[i].as_ref())
+    };
+    let num = |v: Option<f64>| v.map_or(Value::Null, |v| json!(v));
+    let out: Vec<Value> = chart_lines(runs)
+        .into_iter()
+        .map(|c| {
+            let series: Vec<Value> = c
+                .lines
+                .iter()
+                .map(|(label, col, tr, dash)| {
+                    let ys: Vec<Value> =
+                        grid.iter().map(|&t| num(sample(&tr.time, col, t))).collect();
+                    let yd: Vec<Value> = match at_of(tr) {
+                        Some(times) => times
+                            .iter()
+                            .map(|t| num(t.and_then(|t| sample(&tr.time, col, t))))
+                            .collect(),
+                        None => vec![Value::Null; dgrid.len()],
+                    };
+                    json!({"label": label, "data": ys, "data_d": yd, "dash": dash})
+                })
+                .collect();
+            json!({"title": c.title, "unit": c.unit, "x": grid, "xd": dgrid.iter().map(|d| d / 1000.0).collect::<Vec<_>>(), "series": series})
+        })
+        .collect();
     Value::Array(out)
 }
 
@@ -264,7 +327,7 @@ fn summary_rows(runs: &[RunData]) -> Value {
                         .unwrap_or(Value::Null)
                 })
                 .collect();
-            json!({"key": k, "values": vals})
+            json!({"key": k, "unit": units::unit_of(k), "values": vals})
         })
         .collect();
     Value::Array(rows)
@@ -287,6 +350,9 @@ pub fn render(runs: &[RunData]) -> String {
         "points": runs.iter().map(|r| json!({"run": r.name, "points": operating_points(r)})).collect::<Vec<_>>(),
         "audit": audit,
         "shifts": runs.iter().map(|r| json!({"run": r.name, "shifts": shift_marks(&r.summary)})).collect::<Vec<_>>(),
+        "gears": runs.iter().map(|r| json!({"run": r.name, "share_pct": derived::gear_share_pct(&r.trace)})).collect::<Vec<_>>(),
+        // Missions are laid out by distance; cycles and scenarios by time.
+        "axis": if !runs.is_empty() && runs.iter().all(|r| r.summary.get("mission").is_some()) { "distance" } else { "time" },
     });
     let data = payload.to_string().replace("</", "<\\/");
     let title = runs
