@@ -80,6 +80,41 @@ pub struct Summary {
     /// Hybrids: the energy-storage statistics of seed 003 Tables 1–2.
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub hybrid: Option<HybridStats>,
+    /// Engine-out emissions by species (`nox`, `pm`, `hc`, `co`), where the engine has maps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub emissions: Option<std::collections::BTreeMap<String, EmissionTotal>>,
+}
+
+/// One species' total over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EmissionTotal {
+    pub g: f64,
+    /// `null` below [`MIN_DISTANCE_KM`].
+    pub g_per_km: Option<f64>,
+    /// Per kWh of positive engine work at the flywheel; `null` without any.
+    pub g_per_kwh: Option<f64>,
+}
+
+/// The emission totals of a trace that recorded the engine's emission masses.
+fn emission_totals(
+    trace: &Trace,
+    dist_km: f64,
+    work_kwh: f64,
+) -> Option<std::collections::BTreeMap<String, EmissionTotal>> {
+    let m: std::collections::BTreeMap<String, EmissionTotal> = drivelab_core::emission::SPECIES
+        .iter()
+        .filter(|(_, signal)| trace.column(signal).is_some())
+        .map(|(key, signal)| {
+            let g = 1e3 * delta(trace, signal);
+            let t = EmissionTotal {
+                g,
+                g_per_km: (dist_km >= MIN_DISTANCE_KM).then(|| g / dist_km),
+                g_per_kwh: (work_kwh > 0.0).then(|| g / work_kwh),
+            };
+            (key.to_string(), t)
+        })
+        .collect();
+    (!m.is_empty()).then_some(m)
 }
 
 /// Energy-storage and strategy statistics of a hybrid run (seed 003 Tables 1–2).
@@ -219,6 +254,7 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
     let mut energy = energy_audit(trace, &ctx.meters);
     energy.fuel = fuel_kg * ctx.lower_heating_value_mj_per_kg / 3.6;
     energy.engine_losses = energy.fuel - energy.engine_positive;
+    let emissions = emission_totals(trace, dist_km, energy.engine_positive);
     Summary {
         vehicle: ctx.vehicle.clone(),
         cycle: ctx.cycle.clone(),
@@ -261,6 +297,7 @@ pub fn summarize(trace: &Trace, ctx: &RunContext) -> Summary {
         operating_points: operating_points(trace),
         shifts: crate::shifts::ShiftSummary::of(&ctx.shifts),
         hybrid: hybrid_stats(trace),
+        emissions,
     }
 }
 

@@ -47,8 +47,22 @@ pub fn vecto_table(s: &Summary) -> Vec<(&'static str, Option<f64>)> {
             ("CO2 [g/km]", s.co2_g_per_km),
         ],
     );
+    // Engine-out emissions, where the engine has maps (after CO2, as VECTO's engineering
+    // mode lists pollutants).
+    if let Some(em) = &s.emissions {
+        let at = 6;
+        let cols: Vec<(&'static str, Option<f64>)> = drivelab_core::emission::SPECIES
+            .iter()
+            .zip(EMISSION_COLUMNS)
+            .filter_map(|((key, _), col)| em.get(*key).map(|e| (col, e.g_per_km)))
+            .collect();
+        t.splice(at..at, cols);
+    }
     t
 }
+
+/// The table's column of each species (the order of [`drivelab_core::emission::SPECIES`]).
+const EMISSION_COLUMNS: [&str; 4] = ["NOx [g/km]", "PM [g/km]", "HC [g/km]", "CO [g/km]"];
 
 /// The table as CSV: a header line and a value line.
 pub fn vecto_table_csv(s: &Summary) -> String {
@@ -101,6 +115,7 @@ mod tests {
             operating_points: OperatingPoints::default(),
             shifts: Default::default(),
             hybrid: None,
+            emissions: None,
         }
     }
 

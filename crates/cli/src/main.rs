@@ -603,6 +603,26 @@ fn print_summary(s: &Summary, cycle_run: bool) {
             ),
         ),
     ]);
+    // Engine-out emissions, where the engine has maps.
+    for (key, total) in s.emissions.iter().flatten() {
+        let per =
+            |x: Option<f64>, unit: &str| x.map_or(String::new(), |x| format!(", {x:.4} {unit}"));
+        rows.push((
+            match key.as_str() {
+                "nox" => "NOx",
+                "pm" => "PM",
+                "hc" => "HC",
+                "co" => "CO",
+                _ => "emission",
+            },
+            format!(
+                "{:.3} g{}{}",
+                total.g,
+                per(total.g_per_km, "g/km"),
+                per(total.g_per_kwh, "g/kWh")
+            ),
+        ));
+    }
     let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
     for (k, v) in rows {
         println!("{k:<w$}  {v}");

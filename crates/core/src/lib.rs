@@ -12,6 +12,7 @@ pub mod component;
 pub mod controller;
 pub mod driveline;
 pub mod drivetrain;
+pub mod emission;
 pub mod error;
 pub mod lag;
 pub mod plant;

@@ -115,6 +115,8 @@ pub struct Point {
     pub brake_short_nm: f64,
     /// Fuel flow, kg/s.
     pub fuel_kgps: f64,
+    /// Emission flows by [`drivelab_core::emission::SPECIES`] index, g/s (0 without a map).
+    pub emission_gps: [f64; 4],
     /// Engine load `T_e/T_max` (the shift rules' input).
     pub load: f64,
     /// Gearbox input and output speed at the end of the step, rad/s.
@@ -611,6 +613,12 @@ impl Powertrain {
         } else {
             0.0
         };
+        // Emissions where the engine burns fuel, at the point its fuel is read at.
+        if let (Some(e), true) = (&self.engine.emissions, p.fuel_kgps > 0.0) {
+            for (k, f) in e.species().zip(e.flows(wem, t_e)) {
+                p.emission_gps[k] = f;
+            }
+        }
         let work = t_e * wem * h;
         if work >= 0.0 {
             p.engine_pos = work;

@@ -287,17 +287,23 @@ struct Recorder {
     /// throughput, electric auxiliaries, starter work and loss.
     electric: Option<[f64; 9]>,
     fuel_kg: f64,
+    /// The mapped species ([`drivelab_core::emission::SPECIES`] indices) and their masses
+    /// since the start, kg: the last columns.
+    species: Vec<usize>,
+    emitted: Vec<f64>,
 }
 
 impl Recorder {
-    fn new(capacity: usize, hybrid: bool) -> Self {
-        let n = SIGNALS.len() + if hybrid { HYBRID_SIGNALS.len() } else { 0 };
+    fn new(capacity: usize, hybrid: bool, species: Vec<usize>) -> Self {
+        let n = SIGNALS.len() + if hybrid { HYBRID_SIGNALS.len() } else { 0 } + species.len();
         Self {
             time: Vec::with_capacity(capacity),
             columns: (0..n).map(|_| Vec::with_capacity(capacity)).collect(),
             meters: [0.0; 12],
             electric: hybrid.then_some([0.0; 9]),
             fuel_kg: 0.0,
+            emitted: vec![0.0; species.len()],
+            species,
         }
     }
 
@@ -345,6 +351,9 @@ impl Recorder {
         }
         m[11] = p.kinetic;
         self.fuel_kg += p.fuel_kgps * h;
+        for (m, &k) in self.emitted.iter_mut().zip(&self.species) {
+            *m += p.emission_gps[k] * 1e-3 * h;
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -400,6 +409,10 @@ impl Recorder {
                 self.columns[n + c].push(x);
             }
         }
+        let first = self.columns.len() - self.emitted.len();
+        for (c, x) in self.emitted.iter().enumerate() {
+            self.columns[first + c].push(*x);
+        }
     }
 
     fn into_trace(self) -> Trace {
@@ -407,6 +420,11 @@ impl Recorder {
         let names = SIGNALS
             .iter()
             .chain(HYBRID_SIGNALS.iter().filter(|_| hybrid))
+            .chain(
+                self.species
+                    .iter()
+                    .map(|&k| &drivelab_core::emission::SPECIES[k].1),
+            )
             .map(|s| s.to_string())
             .collect();
         Trace {
@@ -513,7 +531,13 @@ fn run(
     let start_gear = pt.tcu.start_gear();
     let mission = matches!(target, Target::Mission(_));
     let hybrid = pt.hybrid.as_ref();
-    let mut rec = Recorder::new(steps as usize + 1, hybrid.is_some());
+    let species = pt
+        .engine
+        .emissions
+        .as_ref()
+        .map(|e| e.species().collect())
+        .unwrap_or_default();
+    let mut rec = Recorder::new(steps as usize + 1, hybrid.is_some(), species);
     // A hybrid's battery, and its controller's mode (it starts electric) and engine-on time.
     let mut battery: Option<Battery> = hybrid.map(|h| h.battery.clone());
     let mut electric = hybrid.is_some();

@@ -380,6 +380,7 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
                 ambient_temp_k: 298.0,
                 initial_temp_k: 363.0,
             },
+            emissions: None,
         },
         auxiliaries: AuxiliariesParams {
             power_w: aux_w,

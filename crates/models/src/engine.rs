@@ -110,6 +110,9 @@ pub struct EngineParams {
     pub torque_build_up: TorqueBuildUpParams,
     pub fuel_map: FuelMapParams,
     pub thermal: ThermalParams,
+    /// Engine-out emission maps (NOx, PM, HC, CO), optional ([`crate::emissions`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub emissions: Option<crate::emissions::EmissionsParams>,
 }
 
 fn default_stall_rpm() -> f64 {
@@ -197,6 +200,8 @@ pub struct Engine {
     /// for (rebuilt if the step changes); interpolated over speed like `τ₂` itself.
     tau_gain: (f64, Table1D),
     pub state: EngineState,
+    /// Emission maps, where the vehicle file has them.
+    pub emissions: Option<crate::emissions::Emissions>,
 }
 
 impl EngineParams {
@@ -308,7 +313,9 @@ impl EngineParams {
             check_min(&format!("engine.thermal.{n}"), v, 0.0, false)?;
         }
         let curves = CurveSet::merge([&full_load, &friction, &instant]);
+        let emissions = self.emissions.as_ref().map(|e| e.build()).transpose()?;
         Ok(Engine {
+            emissions,
             curves,
             inertia: KgM2(self.inertia_kgm2),
             idle_speed: RadPerSec::from_rpm(self.idle_speed_rpm),
@@ -463,6 +470,8 @@ pub struct EngineComponent {
     starter: f64,
     starter_loss: f64,
     fuel_kg: f64,
+    /// Each mapped species' signal and mass since the start, kg.
+    emitted: Vec<(SignalId, f64)>,
 }
 
 /// Commands the engine reads: indicated torque, ignition, exhaust brake.
@@ -499,6 +508,7 @@ impl EngineComponent {
             starter: 0.0,
             starter_loss: 0.0,
             fuel_kg: 0.0,
+            emitted: Vec::new(),
         }
     }
 }
@@ -527,6 +537,9 @@ impl EngineComponent {
         write_block(p, self.first, v);
         if self.dc {
             p.set(SignalId(self.first.0 + 12), self.starter_loss);
+        }
+        for &(id, m) in &self.emitted {
+            p.set(id, m);
         }
     }
 }
@@ -589,6 +602,20 @@ impl Component for EngineComponent {
                 "electric",
             )?;
         }
+        self.emitted.clear();
+        if let Some(e) = &self.engine.emissions {
+            for k in e.species() {
+                let (key, name) = crate::emissions::SPECIES[k];
+                let id = a.signal(
+                    name,
+                    &format!(
+                        "engine-out {} since the start (emission map)",
+                        key.to_uppercase()
+                    ),
+                )?;
+                self.emitted.push((id, 0.0));
+            }
+        }
         Ok(())
     }
     fn init(&mut self, s: &mut Setup<'_>) {
@@ -634,6 +661,18 @@ impl Component for EngineComponent {
             self.neg -= e_work;
         }
         self.fuel_kg += self.out.fuel.0 * h;
+        // Emissions where the engine burns fuel, at the operating point its fuel is read at.
+        if let Some(e) = &self.engine.emissions {
+            if self.out.fuel.0 > 0.0 {
+                for (m, f) in self
+                    .emitted
+                    .iter_mut()
+                    .zip(e.flows(self.w_start, self.out.torque.0))
+                {
+                    m.1 += f * 1e-3 * h;
+                }
+            }
+        }
 
         self.write(s);
     }
@@ -685,6 +724,7 @@ pub(crate) mod tests {
                 ambient_temp_k: 298.0,
                 initial_temp_k: 298.0,
             },
+            emissions: None,
         }
     }
 

@@ -20,6 +20,7 @@ pub mod clutch;
 pub mod cross_wind;
 pub mod drive_shaft;
 pub mod electric_machine;
+pub mod emissions;
 pub mod engine;
 pub mod final_drive;
 pub mod gearbox;

@@ -51,7 +51,10 @@ pub fn unit_of(key: &str) -> &'static str {
         .copied()
         .unwrap_or("");
     let name = name.strip_suffix("_by_gear").unwrap_or(name);
-    match SUFFIXES.iter().find(|(s, _)| name.ends_with(s)) {
+    match SUFFIXES
+        .iter()
+        .find(|(s, _)| name.ends_with(s) || name == &s[1..])
+    {
         Some((_, u)) => u,
         None if parts.len() > 1 && parts[0] == "energy_kwh" => "kWh",
         None => "",
@@ -78,6 +81,9 @@ mod tests {
             ("gearshifts", ""),
             ("vehicle", ""),
             ("shifts.per_shift.3.start_s", "s"),
+            ("emissions.nox.g", "g"),
+            ("emissions.nox.g_per_km", "g/km"),
+            ("emissions.co.g_per_kwh", "g/kWh"),
         ] {
             assert_eq!(unit_of(key), unit, "{key}");
         }

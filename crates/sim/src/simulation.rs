@@ -293,6 +293,12 @@ impl Simulation {
                 }
             }
         }
+        // The emission masses of an engine with maps: the summary's totals need them.
+        for (_, n) in drivelab_core::emission::SPECIES {
+            if let Ok(id) = reg.lookup(n) {
+                add(id);
+            }
+        }
         let every = ((1.0 / cfg.record_hz) / cfg.step_s).round().max(1.0) as u64;
         // Reserve for the expected length (a mission's limit is generous: reserve half of it).
         let expected = match targets {

@@ -196,6 +196,7 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             ambient_temp_k: 298.0,
             initial_temp_k: 363.0,
         },
+        emissions: None,
     };
 
     // Gearbox and axle.
