@@ -5,6 +5,10 @@
 //!   allowed and ignored.
 //! * **Parquet** (`.parquet`, `.parq`): one row per sample, numeric columns (DOUBLE, FLOAT,
 //!   INT32, INT64), uncompressed or Snappy (pandas' and pyarrow's default).
+//! * **MDF4** (`.mf4`, `.mdf`; ASAM MDF 4.x, read with the `mf4-rs` crate): channels by name,
+//!   conversions applied, the time among them (a master channel such as `time_s` counts). All
+//!   asked channels must share one channel group (one sampling); a logger's groups at other
+//!   rates are refused with the group each channel is in, rather than resampled silently.
 //!
 //! Every column asked for must exist (else the columns there are listed, with the closest
 //! name), every cell must be a finite number (the file, line — the row, for Parquet — and
@@ -37,12 +41,13 @@ pub fn load_measurement(path: &Path, time: &str, columns: &[&str]) -> Result<Mea
         .collect();
     let (mut cols, row_word) = match ext.as_deref() {
         Some("parquet" | "parq") => (parquet_columns(bytes, &names, &source)?, "row"),
+        Some("mf4" | "mdf") => (mdf_columns(bytes, &names, &source)?, "sample"),
         _ => {
             let text = String::from_utf8(bytes).map_err(|e| {
                 IoError::content(
                     &source,
                     format!(
-                        "not UTF-8 text (byte {}); expected a CSV file (or a .parquet file)",
+                        "not UTF-8 text (byte {}); expected a CSV file (or a .parquet or .mf4 file)",
                         e.utf8_error().valid_up_to() + 1
                     ),
                 )
@@ -51,7 +56,8 @@ pub fn load_measurement(path: &Path, time: &str, columns: &[&str]) -> Result<Mea
         }
     };
     let t = cols.remove(0);
-    // Row k of the data is line k + 2 of a CSV (after the header), row k + 1 of a Parquet file.
+    // Row k of the data is line k + 2 of a CSV (after the header), row (sample) k + 1 of a
+    // Parquet (MDF4) file.
     let at = |k: usize| if row_word == "line" { k + 2 } else { k + 1 };
     if t.len() < 2 {
         return Err(IoError::content(
@@ -196,6 +202,63 @@ fn parquet_columns(bytes: Vec<u8>, names: &[&str], source: &str) -> Result<Vec<V
     Ok(cols)
 }
 
+fn mdf_columns(bytes: Vec<u8>, names: &[&str], source: &str) -> Result<Vec<Vec<f64>>, IoError> {
+    let merr = |e: mf4_rs::error::MdfError| {
+        IoError::content(
+            source,
+            format!("not an MDF4 file drivelab can read ({e}); expected ASAM MDF 4.x"),
+        )
+    };
+    let mdf = mf4_rs::api::mdf::MDF::from_bytes(bytes).map_err(merr)?;
+    let groups = mdf.channel_groups();
+    let group_names: Vec<Vec<String>> = groups
+        .iter()
+        .map(|g| {
+            g.channels()
+                .iter()
+                .map(|c| c.name().ok().flatten().unwrap_or_default())
+                .collect()
+        })
+        .collect();
+    let Some(gi) = group_names
+        .iter()
+        .position(|have| names.iter().all(|n| have.iter().any(|h| h == n)))
+    else {
+        let all: Vec<String> = group_names.iter().flatten().cloned().collect();
+        // A missing channel is named with the closest there; one in another group says so.
+        for n in names {
+            if !all.iter().any(|h| h == n) {
+                return Err(missing(&all, n, source));
+            }
+        }
+        let place: Vec<String> = names
+            .iter()
+            .map(|n| {
+                let g = group_names.iter().position(|h| h.iter().any(|x| x == n));
+                format!("{n} in group {}", g.unwrap_or(0))
+            })
+            .collect();
+        return Err(IoError::content(
+            source,
+            format!(
+                "the channels are in different channel groups ({}); expected them sampled together in one group (resample them to one rate)",
+                place.join(", ")
+            ),
+        ));
+    };
+    let chans = groups[gi].channels();
+    let mut cols = Vec::with_capacity(names.len());
+    for n in names {
+        let i = group_names[gi].iter().position(|h| h == n).unwrap_or(0);
+        let values = chans[i].values_as_f64().map_err(merr)?;
+        for (k, v) in values.iter().enumerate() {
+            finite(*v, &format!("sample {}", k + 1), n, v, source)?;
+        }
+        cols.push(values);
+    }
+    Ok(cols)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -228,6 +291,40 @@ mod tests {
         );
         let m = load_measurement(&csv, "time_s", &["speed_kmh"]).unwrap();
         assert_eq!(m.columns, vec![vec![0.0, 1.5, 3.25]]);
+    }
+
+    #[test]
+    fn an_mdf4_trace_reads_as_its_columns() {
+        let tr = Trace {
+            time: vec![0.0, 0.5, 1.0],
+            names: vec!["speed_kmh".into(), "gear".into()],
+            columns: vec![vec![0.0, 1.5, 3.25], vec![1.0, 1.0, 2.0]],
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.mf4");
+        let info = vec![
+            crate::trace_mdf::ChannelInfo::default(),
+            crate::trace_mdf::ChannelInfo {
+                countable: true,
+                ..Default::default()
+            },
+        ];
+        crate::trace_mdf::write_mdf4(&p, &tr, &info, &[]).unwrap();
+        let m = load_measurement(&p, "time_s", &["gear", "speed_kmh"]).unwrap();
+        assert_eq!(m.time, tr.time);
+        assert_eq!(
+            m.columns,
+            vec![tr.columns[1].clone(), tr.columns[0].clone()]
+        );
+        let e = load_measurement(&p, "time_s", &["speed_kph"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("speed_kph") && e.contains("speed_kmh"), "{e}");
+        let (_d, bad) = write("b.mf4", b"MDF     4.10    this is no mdf file");
+        let e = load_measurement(&bad, "time_s", &["x"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not an MDF4 file drivelab can read"), "{e}");
     }
 
     #[test]
