@@ -164,11 +164,6 @@ fn what_the_energy_mode_cannot_do_is_refused() {
     );
     refused(
         d,
-        &["--mode", "energy", "--vehicle", "city-bus-at"],
-        &["torque converter"],
-    );
-    refused(
-        d,
         &["--mode", "energy", "--step-ms", "0"],
         &["step_ms", "1 to 10000 ms"],
     );
@@ -181,4 +176,25 @@ fn what_the_energy_mode_cannot_do_is_refused() {
         &["--scenario-file", f.to_str().unwrap()],
         &["fast", "forward", "energy"],
     );
+}
+
+#[test]
+fn an_automatic_bus_runs_in_the_energy_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = summary(
+        dir.path(),
+        &[
+            "--mode",
+            "energy",
+            "--vehicle",
+            "city-bus-at",
+            "--cycle",
+            "ny_bus",
+        ],
+    );
+    assert_eq!(s["mode"], "energy");
+    assert!(s["energy_kwh"]["torque_converter"].as_f64().unwrap() > 0.0);
+    assert_eq!(s["energy_kwh"]["clutch"].as_f64().unwrap(), 0.0);
+    assert!(s["energy_residual_pct"].as_f64().unwrap().abs() < 1e-6);
+    assert!(s["gearshifts"].as_u64().unwrap() > 0);
 }

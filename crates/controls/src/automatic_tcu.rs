@@ -568,6 +568,50 @@ impl AutomaticTcu {
         self.rule_gear(g, v_kmh, pedal, w_in, w_out, torque)
     }
 
+    /// Whether the lock-up clutch is closed in gear `g` with the turbine at `w_in` rad/s,
+    /// `shifting` or not, after `locked` (the hysteresis between the unlock and lock speeds).
+    pub fn lockup(&self, g: usize, shifting: bool, locked: bool, w_in: f64) -> bool {
+        let (lock, unlock) = (
+            self.p.lockup_speed_rpm * RPM_TO_RADPS,
+            self.p.unlock_speed_rpm * RPM_TO_RADPS,
+        );
+        let allowed = g >= self.p.lockup_min_gear && (!shifting || self.p.lockup_during_shifts);
+        if !allowed || w_in < unlock {
+            false
+        } else {
+            locked || w_in >= lock
+        }
+    }
+
+    /// The gear a quasi-static model takes from `g` (what [`Self::decide`] asks without the
+    /// kick-down switch, whose hold and release need the pedal's history): 1st near a stop,
+    /// `g` within `min_time_between_shifts_s` of the last shift (`since_shift` s ago), else the
+    /// shift rule.
+    #[allow(clippy::too_many_arguments)]
+    pub fn steady_state_gear(
+        &self,
+        g: usize,
+        v_kmh: f64,
+        pedal: f64,
+        w_in: f64,
+        w_out: f64,
+        torque: f64,
+        since_shift: f64,
+    ) -> usize {
+        if v_kmh < 2.0 && g != 1 {
+            return 1;
+        }
+        if since_shift < self.p.min_time_between_shifts_s {
+            return g;
+        }
+        self.rule_gear(g, v_kmh, pedal, w_in, w_out, torque)
+    }
+
+    /// The gear a vehicle starts in.
+    pub fn start_gear(&self) -> usize {
+        self.p.start_gear
+    }
+
     /// The shift rule alone: one gear up or down from `g`, or `g`.
     fn rule_gear(
         &self,
@@ -896,18 +940,7 @@ impl Controller for AutomaticTcu {
                 self.shift = Some(s);
             }
         }
-        // Lock-up.
-        let (lock, unlock) = (
-            self.p.lockup_speed_rpm * RPM_TO_RADPS,
-            self.p.unlock_speed_rpm * RPM_TO_RADPS,
-        );
-        let allowed = self.gear >= self.p.lockup_min_gear
-            && (self.shift.is_none() || self.p.lockup_during_shifts);
-        if !allowed || w_in < unlock {
-            self.locked = false;
-        } else if w_in >= lock {
-            self.locked = true;
-        }
+        self.locked = self.lockup(self.gear, self.shift.is_some(), self.locked, w_in);
         let target = self.shift.map_or(self.gear, |s| s.to) as f64;
         bus.set(id.gear_cmd, target);
         let [lockup, sync, limit_id, phase] = id.out;

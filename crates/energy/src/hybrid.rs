@@ -1,10 +1,14 @@
 //! A parallel hybrid's electric side in the energy mode: the machine on the gearbox input
-//! (P2), its battery and the hybrid controller's rules.
+//! (P2), the propeller shaft (P3) or the wheels (P4), its battery and the hybrid controller's
+//! rules.
 //!
 //! # The machine in a step
-//! The machine turns with the gearbox input through its join ratio `r`: `ω_m = r·ω_in`,
-//! `T_m = t/r` for a torque `t` at the gearbox input, and its rotor inertia `J_m·r² + J_join`
-//! turns with the input shaft. Its electric power is the forward mode's,
+//! The machine turns with its shaft (its [`Place`]) through its join ratio `r`:
+//! `ω_m = r·ω_s`, `T_m = t/r` for a torque `t` on that shaft, and its rotor inertia
+//! `J_m·r² + J_join` turns with it (at P3 reflected to the wheels through the axle ratio).
+//! The controller's rules read torques at the gearbox input: a machine at P3 or P4 is seen
+//! there through the engaged gear (and the axle), `κ = ω_s/ω_in` (`1/i_g`, `1/(i_g·i_fd)`),
+//! and its torque enters the chain where it sits, past the gearbox (and axle) losses. Its electric power is the forward mode's,
 //! `P_el = T_m·ω_m + P_loss(ω_m, T_m)` (all losses on the electric side), within its derated
 //! torque limits and within the battery's window less the electric auxiliaries' draw
 //! ([`ElectricMachine::within_window`], as the forward machine is limited).
@@ -37,14 +41,27 @@ use drivelab_models::battery::Battery;
 use drivelab_models::electric_machine::{ElectricMachine, MachinePosition};
 use drivelab_sim::VehicleParams;
 
-/// The electric side of a P2 hybrid.
+/// Which shaft a parallel hybrid's machine drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Place {
+    /// The gearbox input (P2).
+    Input,
+    /// The propeller shaft, the gearbox output (P3).
+    Propshaft,
+    /// The wheels (P4).
+    Wheels,
+}
+
+/// The electric side of a parallel hybrid.
 #[derive(Debug, Clone)]
 pub struct Hybrid {
     pub machine: ElectricMachine,
-    /// Join ratio, machine speed per gearbox-input speed.
+    /// Join ratio, machine speed per speed of its shaft.
     r: f64,
-    /// Machine inertia on the gearbox input, kg·m².
-    pub j_input: f64,
+    /// The shaft it drives.
+    pub place: Place,
+    /// Machine inertia on its shaft, kg·m².
+    pub j_shaft: f64,
     pub hcu: Hcu,
     /// The battery at the start of a run.
     pub battery: Battery,
@@ -65,10 +82,10 @@ pub struct HybridInput {
     pub p_charge: f64,
 }
 
-/// The machine's torque window at the gearbox input for one step.
+/// The machine's torque window on its shaft for one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Window {
-    /// Most braking (≤ 0) and driving (≥ 0) torque at the gearbox input, N·m.
+    /// Most braking (≤ 0) and driving (≥ 0) torque on its shaft, N·m.
     pub lo: f64,
     pub hi: f64,
     /// Machine speed, rad/s.
@@ -88,20 +105,31 @@ impl Hybrid {
             }
             return Ok(None);
         };
-        if m.position != MachinePosition::P2 {
-            return Err(CoreError::param(
-                "--mode energy",
-                format!("{} has its machine at {:?}", p.name, m.position),
-                "a P2 hybrid (machine on the gearbox input): the energy mode does not place machines at P3 or P4 yet, run it with --mode forward",
-            ));
-        }
+        let shaft = p
+            .topology
+            .get("electric_machine")
+            .and_then(|t| t.get("shaft"))
+            .map(String::as_str);
+        let place = match (shaft, m.position) {
+            (Some("gearbox_in"), _) | (None, MachinePosition::P2) => Place::Input,
+            (Some("gearbox_out"), _) | (None, MachinePosition::P3) => Place::Propshaft,
+            (Some("wheels"), _) | (None, MachinePosition::P4) => Place::Wheels,
+            (Some(other), _) => {
+                return Err(CoreError::param(
+                    "--mode energy",
+                    format!("{} has its machine on the shaft {other:?}", p.name),
+                    "a machine on gearbox_in (P2), gearbox_out (P3) or wheels (P4): run it with --mode forward",
+                ))
+            }
+        };
         let machine = m.build()?;
         let r = machine.join_ratio;
         let hcu = drivelab_sim::vehicle::hybrid_controller(p)?
             .ok_or_else(|| CoreError::param("hybrid", "missing", "a [hybrid] section"))?;
         Ok(Some(Self {
-            j_input: machine.inertia.0 * r * r + machine.join_inertia.0,
+            j_shaft: machine.inertia.0 * r * r + machine.join_inertia.0,
             r,
+            place,
             machine,
             hcu,
             battery: b.build()?,
@@ -110,7 +138,7 @@ impl Hybrid {
         }))
     }
 
-    /// Join ratio, machine speed per gearbox-input speed.
+    /// Join ratio, machine speed per speed of its shaft.
     pub fn ratio(&self) -> f64 {
         self.r
     }
@@ -120,13 +148,13 @@ impl Hybrid {
         self.hcu.params()
     }
 
-    /// Machine speed and torque for a torque `t` at the gearbox input turning at `w_in`.
+    /// Machine speed and torque for a torque `t` on its shaft turning at `w_in`.
     #[inline]
     pub fn machine_side(&self, w_in: f64, t: f64) -> (f64, f64) {
         (w_in * self.r, t / self.r)
     }
 
-    /// The machine's torque window at the gearbox input turning at `w_in` (mid-step), with
+    /// The machine's torque window on its shaft turning at `w_in` (mid-step), with
     /// regeneration only above `regen_min_speed_kmh` (`v_mps`).
     pub fn window(&self, x: &HybridInput, w_in: f64, v_mps: f64) -> Window {
         let w_m = w_in * self.r;
@@ -143,8 +171,8 @@ impl Hybrid {
         Window { lo, hi, w_m }
     }
 
-    /// Electric power the machine draws for a torque `t` at the gearbox input turning at
-    /// `w_in`, and its loss, W.
+    /// Electric power the machine draws for a torque `t` on its shaft turning at `w_in`, and
+    /// its loss, W.
     #[inline]
     pub fn electric(&self, w_in: f64, t: f64) -> (f64, f64) {
         let (w_m, t_m) = self.machine_side(w_in, t);

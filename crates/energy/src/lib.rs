@@ -12,7 +12,10 @@
 //! * [`run`] — the time loop over a cycle or a VECTO mission, gears by the shift
 //!   controller's own rules, the vehicle at its limit where it cannot follow (it falls behind,
 //!   and the report says where and by how much);
-//! * [`hybrid`] — a P2 hybrid's machine, battery and the hybrid controller's rules (electric
+//! * [`automatic`] — a torque converter (its slip solved from its own curves, the lock-up by
+//!   the automatic TCU's rule) and an automatic gearbox (its gears' ratios, efficiencies and
+//!   inertias from its layout; the TCU's shift schedule or VECTO's shift polygons);
+//! * [`hybrid`] — a parallel hybrid's machine (P2, P3 or P4), battery and the hybrid controller's rules (electric
 //!   drive, the rule-based or ECMS split, regenerative braking);
 //! * [`limits`] — gradeability per gear from the same steady-state model.
 //!
@@ -23,8 +26,10 @@
 //! **Key design decision:** the energy mode is a second solver over the components, not a
 //! second set of components: each model's physics (a loss map, the fuel map, CdA over speed)
 //! is the one the forward mode steps, called with quasi-static speeds and torques. What it
-//! does not model yet — torque converters, machines at P3 or P4 — it refuses by name.
+//! does not model yet — a hybrid with an automatic transmission, a machine on a shaft other
+//! than the gearbox input (P2), propeller shaft (P3) or wheels (P4) — it refuses by name.
 
+pub mod automatic;
 pub mod hybrid;
 pub mod limits;
 pub mod powertrain;

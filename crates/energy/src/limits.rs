@@ -6,7 +6,7 @@
 //! from [`crate::powertrain::Powertrain::step`] — so gear and axle loss maps, the retarder's
 //! drag, CdA over speed (cross wind) and the auxiliaries all count, as they do on the road.
 //! Each gear's limit is the maximum over speed (scanned in [`SPEEDS`] points, each root found
-//! by bisection to 1e-9 rad), reported as the grade `100·tan α` in %. A P2 hybrid climbs
+//! by bisection to 1e-9 rad), reported as the grade `100·tan α` in %. A parallel hybrid climbs
 //! with its engine on and the machine assisting beyond the engine's full load, within its
 //! torque limit and the battery's discharge window at its initial charge: the limit while the
 //! battery lasts.
@@ -53,6 +53,8 @@ pub fn max_grade_at(pt: &Powertrain, g: usize, v: f64) -> Option<f64> {
         }
     });
     let prev = RotState {
+        gear: g,
+        lockup: true,
         w_engine: w,
         w_input: w,
         j_input: 0.0,
@@ -64,7 +66,13 @@ pub fn max_grade_at(pt: &Powertrain, g: usize, v: f64) -> Option<f64> {
         };
         // The input side's inertia is that of the gear (no acceleration: no torque).
         let mut prev = prev;
-        prev.j_input = pt.gearbox.inertia(g).0;
+        prev.j_input = pt.gears.inertia(g);
+        let p = pt.step(g, v, v, h, road, &prev, hy.as_ref());
+        if p.rot.w_engine == prev.w_engine {
+            return p.excess_nm;
+        }
+        // A slipping torque converter: steady at the pump speed it slips at.
+        prev.w_engine = p.rot.w_engine;
         pt.step(g, v, v, h, road, &prev, hy.as_ref()).excess_nm
     };
     let (mut lo, mut hi) = ANGLE_RANGE;
@@ -92,7 +100,7 @@ pub fn max_grades(p: &VehicleParams) -> Result<Vec<GearLimit>, CoreError> {
     let w_lo = curve.xs()[0].max(pt.idle());
     let w_hi = *curve.xs().last().unwrap_or(&w_lo);
     let mut out = Vec::new();
-    for g in 1..=pt.gearbox.gears() {
+    for g in 1..=pt.gears.count() {
         let ratio = pt.total_ratio(g);
         let mut best = GearLimit {
             gear: g,

@@ -34,13 +34,16 @@
 //! retarder with a braking capacity takes what is left first and the service brakes the rest
 //! (as the forward mode's brake blending does).
 //!
-//! # A P2 hybrid ([`crate::hybrid`])
+//! # A parallel hybrid ([`crate::hybrid`])
 //! The machine turns with the gearbox input and shares `T_req = T_cl` (what the road needs
 //! there): in electric mode the engine is off, the clutch open and the machine gives all of
 //! it within its window (`T_req` beyond it is the step's excess, as full load is the engine's);
 //! in hybrid mode the controller's split gives the machine `T_m` and the engine
 //! `T_req − T_m`; braking, the engine drags at `−T_fr` if it runs and the machine regenerates
-//! what that leaves before retarder and brakes. Its electric power `T_m·ω_m + P_loss` and the
+//! what that leaves before retarder and brakes. A machine at P3 or P4 takes the same split
+//! seen at the input through the gear (and axle), `κ = ω_s/ω_in`; its torque then enters
+//! where it sits, so the engine's is solved backwards past it, or the machine's for an engine
+//! that drags or is off, and the chain evaluated forwards from both. Its electric power `T_m·ω_m + P_loss` and the
 //! electric auxiliaries' draw the battery; an engine start's spin-up to the firing speed is
 //! the starter's work from the battery; a stopping engine's kinetic energy its friction's.
 //!
@@ -71,7 +74,8 @@ use drivelab_models::retarder::{Retarder, RetarderPosition};
 use drivelab_sim::vehicle::Transmission;
 use drivelab_sim::VehicleParams;
 
-use crate::hybrid::{Hybrid, HybridInput};
+use crate::automatic::Automatic;
+use crate::hybrid::{Hybrid, HybridInput, Place, Window};
 
 /// Fixed-point passes for a loss map indexed by its input torque.
 const LOSS_PASSES: usize = 3;
@@ -87,11 +91,16 @@ pub enum ClutchState {
 /// What a step hands to the next: the speeds and inertia of the engine side at its end.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RotState {
+    /// The gear engaged.
+    pub gear: usize,
+    /// Whether a torque converter's lock-up clutch is closed.
+    pub lockup: bool,
     /// Engine speed, rad/s.
     pub w_engine: f64,
     /// Gearbox input speed, rad/s.
     pub w_input: f64,
-    /// Inertia on the gearbox input (the engaged gear's and the clutch disc's), kg·m².
+    /// Inertia on the gearbox input (the engaged gear's and the clutch disc's, or the
+    /// turbine's), kg·m².
     pub j_input: f64,
 }
 
@@ -128,7 +137,10 @@ pub struct Point {
     pub engine_pos: f64,
     pub engine_neg: f64,
     pub aux: f64,
+    /// The clutch's loss, or a torque converter's.
     pub clutch_loss: f64,
+    /// An automatic gearbox's shift elements' loss at a gear change.
+    pub shift_loss: f64,
     pub gearbox: f64,
     pub final_drive: f64,
     pub retarder: f64,
@@ -158,6 +170,23 @@ pub struct Point {
     pub starter: f64,
 }
 
+/// What the chain carries past the gearbox over a step, for a machine at P3 or P4.
+struct ShaftLoads {
+    place: Place,
+    g: usize,
+    /// Mid-step gearbox input and propeller speeds, rad/s.
+    wim: f64,
+    wpm: f64,
+    /// What the road needs on the propeller shaft and at the wheels, N·m.
+    t_prop: f64,
+    t_wheel: f64,
+    /// A secondary retarder's drag on the propeller shaft, N·m.
+    drag_sec: f64,
+    /// What the gearbox input side takes before the gears: its inertia and a primary
+    /// retarder's drag, N·m.
+    t_in_side: f64,
+}
+
 /// The road over one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Road {
@@ -180,9 +209,12 @@ impl Road {
 pub struct Powertrain {
     pub engine: Engine,
     idle: f64,
-    slip_speed: f64,
+    /// The engine's top speed (the full-load curve's last point), rad/s.
+    top: f64,
+    /// The engine's inertia (and a torque converter's pump's), kg·m².
     j_engine: f64,
-    pub gearbox: Gearbox,
+    /// The gearbox, its controller and what couples it to the engine.
+    pub gears: Gears,
     fd: FinalDrive,
     pub chassis: Chassis,
     pub radius: f64,
@@ -190,13 +222,65 @@ pub struct Powertrain {
     aux: Auxiliaries,
     retarder: Option<Retarder>,
     brakes: Brakes,
-    pub tcu: Tcu,
-    /// A P2 hybrid's machine, battery and controller.
+    /// A parallel hybrid's machine (P2, P3 or P4), battery and controller.
     pub hybrid: Option<Hybrid>,
-    /// Inertia on the gearbox input besides the gear's: the clutch disc and a P2 machine.
+    /// Inertia on the gearbox input besides the gear's: the clutch disc and a P2 machine, or
+    /// the converter's turbine.
     j_on_input: f64,
     /// Where the starter releases and the engine fires, rad/s.
     start_speed: f64,
+}
+
+/// A vehicle's gearbox and shift controller, and what couples the gearbox to the engine.
+// One per powertrain, built once and matched in the step: the stepped variant stays inline.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+pub enum Gears {
+    /// A dry clutch (slipping at the driver's engagement speed when it cannot lock) and a
+    /// stepped gearbox with the AMT's shift rules.
+    Stepped {
+        gearbox: Gearbox,
+        tcu: Tcu,
+        slip_speed: f64,
+    },
+    /// A torque converter with lock-up and an automatic gearbox with the automatic TCU's.
+    Automatic(Box<Automatic>),
+}
+
+impl Gears {
+    /// Forward gears.
+    pub fn count(&self) -> usize {
+        match self {
+            Gears::Stepped { gearbox, .. } => gearbox.gears(),
+            Gears::Automatic(a) => a.gearbox.gears(),
+        }
+    }
+
+    /// Ratio of gear `g`.
+    #[inline]
+    pub fn ratio(&self, g: usize) -> f64 {
+        match self {
+            Gears::Stepped { gearbox, .. } => gearbox.ratio(g),
+            Gears::Automatic(a) => a.gearbox.ratio(g),
+        }
+    }
+
+    /// The gearbox's inertia at its input in gear `g`, kg·m².
+    #[inline]
+    pub fn inertia(&self, g: usize) -> f64 {
+        match self {
+            Gears::Stepped { gearbox, .. } => gearbox.inertia(g).0,
+            Gears::Automatic(a) => a.gearbox.input_inertia(g),
+        }
+    }
+
+    /// The gear a vehicle starts in.
+    pub fn start_gear(&self) -> usize {
+        match self {
+            Gears::Stepped { tcu, .. } => tcu.start_gear(),
+            Gears::Automatic(a) => a.tcu.start_gear(),
+        }
+    }
 }
 
 /// What the energy mode cannot drive yet, said as such.
@@ -204,55 +288,87 @@ fn unsupported(what: &str) -> CoreError {
     CoreError::param(
         "--mode energy",
         what.to_string(),
-        "a vehicle with a clutch and a stepped gearbox, conventional or a P2 hybrid (the energy mode does not model torque converters yet: run it with --mode forward)",
+        "a conventional vehicle, or a P2/P3/P4 hybrid with a clutch and a stepped gearbox (run it with --mode forward)",
     )
 }
 
 impl Powertrain {
     /// Builds the models of `p` (validated as the forward mode validates them).
     pub fn new(p: &VehicleParams) -> Result<Self, CoreError> {
-        let (clutch, gearbox, tcu) = match p.transmission()? {
+        let engine = p.engine.build()?;
+        let hybrid = Hybrid::new(p)?;
+        let idle = engine.idle_speed.0;
+        let (gears, j_pump, j_on_input) = match p.transmission()? {
             Transmission::Stepped {
                 clutch,
                 gearbox,
                 tcu,
-            } => (clutch, gearbox, tcu),
+            } => {
+                let gearbox = gearbox.build()?;
+                let clutch = clutch.build()?;
+                let tcu = tcu.build(
+                    &(1..=gearbox.gears())
+                        .map(|g| gearbox.ratio(g))
+                        .collect::<Vec<_>>(),
+                    p.engine.idle_speed_rpm,
+                )?;
+                let slip_speed = (p.driver.clutch_engage_start_rpm * RPM_TO_RADPS).max(idle);
+                let j_in = clutch.disc_inertia.0
+                    + hybrid
+                        .as_ref()
+                        .filter(|h| h.place == Place::Input)
+                        .map_or(0.0, |h| h.j_shaft);
+                (
+                    Gears::Stepped {
+                        gearbox,
+                        tcu,
+                        slip_speed,
+                    },
+                    0.0,
+                    j_in,
+                )
+            }
             Transmission::Automatic { .. } => {
-                return Err(unsupported(&format!(
-                    "{} has a torque converter and an automatic gearbox",
-                    p.name
-                )))
+                if hybrid.is_some() {
+                    return Err(unsupported(&format!(
+                        "{} is a hybrid with a torque converter and an automatic gearbox",
+                        p.name
+                    )));
+                }
+                let at = Automatic::new(p)?.ok_or_else(|| unsupported(&p.name))?;
+                let (j_pump, j_turbine) = at.inertias();
+                (Gears::Automatic(Box::new(at)), j_pump, j_turbine)
             }
         };
-        let engine = p.engine.build()?;
-        let gearbox = gearbox.build()?;
-        let clutch = clutch.build()?;
-        let hybrid = Hybrid::new(p)?;
-        let idle = engine.idle_speed.0;
-        let driver = &p.driver;
-        let tcu = tcu.build(
-            &(1..=gearbox.gears())
-                .map(|g| gearbox.ratio(g))
-                .collect::<Vec<_>>(),
-            p.engine.idle_speed_rpm,
-        )?;
+        let top = engine
+            .full_load_curve()
+            .xs()
+            .last()
+            .copied()
+            .unwrap_or(idle);
+        let fd = p.final_drive.build()?;
+        // A machine at P3 or P4 turns with the wheels (through the axle ratio at P3).
+        let j_machine_at_wheels = match hybrid.as_ref() {
+            Some(h) if h.place == Place::Propshaft => h.j_shaft * fd.ratio * fd.ratio,
+            Some(h) if h.place == Place::Wheels => h.j_shaft,
+            _ => 0.0,
+        };
         Ok(Self {
             idle,
-            slip_speed: (driver.clutch_engage_start_rpm * RPM_TO_RADPS).max(idle),
-            j_engine: engine.inertia.0,
+            top,
+            j_engine: engine.inertia.0 + j_pump,
             engine,
-            gearbox,
-            j_on_input: clutch.disc_inertia.0 + hybrid.as_ref().map_or(0.0, |h| h.j_input),
+            gears,
+            j_on_input,
             hybrid,
             start_speed: p.engine.start_speed_rpm * RPM_TO_RADPS,
-            fd: p.final_drive.build()?,
+            fd,
             chassis: p.chassis.build()?,
             radius: p.wheels.build()?.radius_m,
-            j_wheels: p.wheels.inertia_kgm2,
+            j_wheels: p.wheels.inertia_kgm2 + j_machine_at_wheels,
             aux: p.auxiliaries.build()?,
             retarder: p.retarder.as_ref().map(|r| r.build()).transpose()?,
             brakes: p.brakes.build()?,
-            tcu,
         })
     }
 
@@ -261,18 +377,45 @@ impl Powertrain {
         self.idle
     }
 
+    /// The gear the shift controller's own rules take from `g` after the step `p`, `since`
+    /// seconds after the last shift (`None`: stay). An automatic TCU's two-parameter schedule
+    /// reads the engine's load as its pedal.
+    pub fn next_gear(&self, g: usize, p: &Point, since: f64) -> Option<usize> {
+        match &self.gears {
+            Gears::Stepped { tcu, .. } => tcu.rule(
+                g,
+                p.w_in1,
+                p.w_out1,
+                p.clutch == ClutchState::Locked as u8,
+                p.load,
+                since,
+            ),
+            Gears::Automatic(a) => Some(a.tcu.steady_state_gear(
+                g,
+                p.v1 * 3.6,
+                (p.load * 100.0).clamp(0.0, 100.0),
+                p.w_in1,
+                p.w_out1,
+                p.t_engine,
+                since,
+            )),
+        }
+    }
+
     /// Overall ratio of gear `g` and the final drive.
     #[inline]
     pub fn total_ratio(&self, g: usize) -> f64 {
-        self.gearbox.ratio(g) * self.fd.ratio
+        self.gears.ratio(g) * self.fd.ratio
     }
 
     /// The rotational state of an engine idling with the clutch open in gear `g` at rest.
     pub fn idling(&self, g: usize) -> RotState {
         RotState {
+            gear: g,
+            lockup: false,
             w_engine: self.idle,
             w_input: 0.0,
-            j_input: self.gearbox.inertia(g).0 + self.j_on_input,
+            j_input: self.gears.inertia(g) + self.j_on_input,
         }
     }
 
@@ -322,33 +465,43 @@ impl Powertrain {
     /// Gearbox input torque for an output torque in gear `g` (backwards).
     #[inline]
     fn gear_back(&self, g: usize, t_out: f64, w_in: f64) -> f64 {
-        let gb = &self.gearbox;
-        let i = gb.ratio(g);
-        if gb.has_loss_maps() {
-            let base = t_out / i;
-            let mut t = base;
-            for _ in 0..LOSS_PASSES {
-                t = base + gb.loss(g, w_in, t);
+        let (i, eta) = match &self.gears {
+            Gears::Stepped { gearbox, .. } => (gearbox.ratio(g), gearbox.efficiency(g)),
+            Gears::Automatic(a) => (a.gearbox.ratio(g), a.gearbox.efficiency(g)),
+        };
+        if let Gears::Stepped { gearbox: gb, .. } = &self.gears {
+            if gb.has_loss_maps() {
+                let base = t_out / i;
+                let mut t = base;
+                for _ in 0..LOSS_PASSES {
+                    t = base + gb.loss(g, w_in, t);
+                }
+                return t;
             }
-            t
-        } else if t_out >= 0.0 {
-            t_out / (i * gb.efficiency(g))
+        }
+        if t_out >= 0.0 {
+            t_out / (i * eta)
         } else {
-            t_out * gb.efficiency(g) / i
+            t_out * eta / i
         }
     }
 
     /// Gearbox output torque from an input torque in gear `g` (forwards).
     #[inline]
     fn gear_fwd(&self, g: usize, t_in: f64, w_in: f64) -> f64 {
-        let gb = &self.gearbox;
-        let i = gb.ratio(g);
-        if gb.has_loss_maps() {
-            (t_in - gb.loss(g, w_in, t_in)) * i
-        } else if t_in >= 0.0 {
-            t_in * i * gb.efficiency(g)
+        let (i, eta) = match &self.gears {
+            Gears::Stepped { gearbox, .. } => (gearbox.ratio(g), gearbox.efficiency(g)),
+            Gears::Automatic(a) => (a.gearbox.ratio(g), a.gearbox.efficiency(g)),
+        };
+        if let Gears::Stepped { gearbox: gb, .. } = &self.gears {
+            if gb.has_loss_maps() {
+                return (t_in - gb.loss(g, w_in, t_in)) * i;
+            }
+        }
+        if t_in >= 0.0 {
+            t_in * i * eta
         } else {
-            t_in * i / gb.efficiency(g)
+            t_in * i / eta
         }
     }
 
@@ -399,11 +552,18 @@ impl Powertrain {
             p.p_machine = 0.0;
         }
         let ke_road = 0.5 * c.mass_kg * v1 * v1 + 0.5 * self.j_wheels * ww1 * ww1;
-        let j_input = self.gearbox.inertia(g).0 + self.j_on_input;
+        let j_input = self.gears.inertia(g) + self.j_on_input;
+        let automatic = match &self.gears {
+            Gears::Automatic(a) => Some(a.as_ref()),
+            Gears::Stepped { .. } => None,
+        };
         if v0 <= 0.0 && v1 <= 0.0 {
             // Standing: held by the brakes (no work), the engine idling (a hybrid's off in
-            // electric mode), the clutch open.
+            // electric mode), the clutch open — or a torque converter's turbine held, its
+            // pump at idle taking the stall torque.
             let start = RotState {
+                gear: g,
+                lockup: false,
                 w_engine: if off { 0.0 } else { prev.w_engine },
                 w_input: 0.0,
                 j_input,
@@ -413,12 +573,18 @@ impl Powertrain {
                 ..start
             };
             if let Some((hyb, x)) = hybrid {
-                p.machine_max_in = hyb.window(x, 0.0, 0.0).hi;
+                p.machine_max_in = hyb.window(x, 0.0, 0.0).hi * self.kappa(hyb.place, g);
             }
             p.kinetic = ke_road + self.rot_energy(&end);
             p.rot = end;
             if off {
                 self.engine_stops(&mut p, prev);
+            } else if let Some(at) = automatic {
+                let wem = 0.5 * (start.w_engine + end.w_engine);
+                let t_pump = at.converter.torques(wem, 0.0).pump;
+                p.clutch_loss = t_pump * wem * h;
+                self.engine(&mut p, prev, &start, &end, t_pump, h);
+                self.shift_loss(&mut p, prev, g, t_pump * wem * h);
             } else {
                 self.engine(&mut p, prev, &start, &end, 0.0, h);
             }
@@ -432,7 +598,7 @@ impl Powertrain {
         let fdr = self.fd.ratio;
         let (wp0, wp1) = (ww0 * fdr, ww1 * fdr);
         let wpm = 0.5 * (wp0 + wp1);
-        let i = self.gearbox.ratio(g);
+        let i = self.gears.ratio(g);
         let (wi0, wi1) = (wp0 * i, wp1 * i);
         let wim = 0.5 * (wi0 + wi1);
         p.w_in1 = wi1;
@@ -447,23 +613,53 @@ impl Powertrain {
         // What the road needs at the gearbox input, machine and inertia included.
         let t_req = t_gb_in + drag_pri + j_input * alpha_in;
         p.t_req_in = t_req;
+        // A torque converter: its lock-up by the TCU's rule, where the clutch holds what the
+        // road needs and the engine would not turn below idle at the step's start — else it
+        // slips. A shift opens it only where the engine could not carry the road with it
+        // closed (the torque the converter then multiplies is what a power shift with the
+        // lock-up open gives the forward mode's vehicle).
+        let lockup = automatic.is_some_and(|a| {
+            let w = RadPerSec(wim);
+            let full_load = t_req + self.aux.torque(w).0 + self.j_engine * (wi1 - wi0) / h
+                > self.engine.max_torque(w).0;
+            let shifting = prev.gear != g && prev.gear != 0 && full_load;
+            a.tcu.lockup(g, shifting, prev.lockup, wi1)
+                && wi0 >= self.idle
+                && t_req <= a.converter.lockup_holding_torque()
+        });
+        let slip = automatic.filter(|_| !lockup).map(|a| {
+            a.slip(wim, t_req, self.idle, self.top, |w| {
+                self.engine.friction(RadPerSec(w)).0 + self.aux.torque(RadPerSec(w)).0
+            })
+        });
         let state = if off {
             ClutchState::Open
-        } else if wi1 >= self.idle {
+        } else if slip.is_some() {
+            ClutchState::Slipping
+        } else if lockup || automatic.is_none() && wi1 >= self.idle {
             ClutchState::Locked
         } else if t_req > 0.0 {
             ClutchState::Slipping
         } else {
             ClutchState::Open
         };
-        p.clutch = state as u8;
-        let (we0, we1) = match state {
+        p.clutch = if slip.is_some() {
+            ClutchState::Open as u8
+        } else {
+            state as u8
+        };
+        let (we0, we1) = match (state, &slip, &self.gears) {
             _ if off => (0.0, 0.0),
-            ClutchState::Locked => (wi0, wi1),
-            ClutchState::Slipping => (prev.w_engine, self.slip_speed),
-            ClutchState::Open => (prev.w_engine, self.idle),
+            (_, Some(s), _) => (s.w_pump, s.w_pump),
+            (ClutchState::Locked, ..) => (wi0, wi1),
+            (ClutchState::Slipping, _, Gears::Stepped { slip_speed, .. }) => {
+                (prev.w_engine, *slip_speed)
+            }
+            _ => (prev.w_engine, self.idle),
         };
         let start = RotState {
+            gear: g,
+            lockup,
             w_engine: we0,
             w_input: wi0,
             j_input,
@@ -471,7 +667,7 @@ impl Powertrain {
         let end = RotState {
             w_engine: we1,
             w_input: wi1,
-            j_input,
+            ..start
         };
         p.kinetic = ke_road + self.rot_energy(&end);
         p.rot = end;
@@ -479,19 +675,29 @@ impl Powertrain {
         let t_aux = self.aux.torque(RadPerSec(wem)).0;
         let t_fr = self.engine.friction(RadPerSec(wem)).0;
         let j_e_torque = self.j_engine * (we1 - we0) / h;
-        // The engine cannot take what the road gives back beyond its drag (or is declutched).
-        let engine_brakes =
-            !off && (state == ClutchState::Open || t_req + t_aux + j_e_torque < -t_fr);
+        // The engine cannot take what the road gives back beyond its drag (or is declutched);
+        // a converter's slip has its own balance.
+        let engine_brakes = !off
+            && slip.is_none()
+            && (state == ClutchState::Open || t_req + t_aux + j_e_torque < -t_fr);
         let t_drag = if state == ClutchState::Open {
             0.0
         } else {
             -t_fr - t_aux - j_e_torque
         };
         // The engine's torque into the clutch and the machine's at the gearbox input.
-        let (t_cl, mut t_m) = match hybrid {
+        let (t_cl, t_m) = match hybrid {
+            None if slip.is_some() => (slip.map_or(0.0, |s| s.torques.pump), 0.0),
             None => (if engine_brakes { t_drag } else { t_req }, 0.0),
             Some((hyb, x)) => {
-                let win = hyb.window(x, wim, vm);
+                // The machine's window seen at the gearbox input.
+                let kappa = self.kappa(hyb.place, g);
+                let w_s = hyb.window(x, wim * kappa, vm);
+                let win = Window {
+                    lo: w_s.lo * kappa,
+                    hi: w_s.hi * kappa,
+                    ..w_s
+                };
                 p.machine_max_in = win.hi;
                 if off {
                     p.excess_nm = t_req - win.hi;
@@ -509,7 +715,7 @@ impl Powertrain {
                         .hcu
                         .split(
                             t_dem,
-                            (wem, win.w_m, 1.0 / hyb.ratio()),
+                            (wem, win.w_m, 1.0 / (hyb.ratio() * kappa)),
                             (win.lo, win.hi),
                             x.soc_pct,
                         )
@@ -522,12 +728,65 @@ impl Powertrain {
                 }
             }
         };
-        let supplied = t_cl + t_m;
-        if engine_brakes || supplied > t_req {
+        // A machine past the gearbox: where it sits, the torques the rules chose at the input
+        // become its own on its shaft and the engine's for the rest of the road.
+        let beyond = hybrid.filter(|(hyb, _)| hyb.place != Place::Input);
+        let (t_cl, mut t_m, w_m_shaft) = match beyond {
+            Some((hyb, x)) => {
+                let kappa = self.kappa(hyb.place, g);
+                let w_s = wim * kappa;
+                let win = hyb.window(x, w_s, vm);
+                let shaft = ShaftLoads {
+                    place: hyb.place,
+                    g,
+                    wim,
+                    wpm,
+                    t_prop,
+                    t_wheel,
+                    drag_sec,
+                    t_in_side: j_input * alpha_in + drag_pri,
+                };
+                let (t_cl, t_s) = if off {
+                    let need = self.machine_need(&shaft, 0.0);
+                    p.excess_nm = (need - win.hi) * kappa;
+                    (0.0, need.clamp(win.lo, win.hi))
+                } else if engine_brakes {
+                    (t_drag, self.machine_need(&shaft, t_drag).clamp(win.lo, 0.0))
+                } else if state != ClutchState::Open {
+                    let t_s = t_m / kappa;
+                    (self.engine_need(&shaft, t_s), t_s)
+                } else {
+                    (t_cl, 0.0)
+                };
+                let t_gb = t_cl - shaft.t_in_side;
+                let (add_prop, add_wheel) = match hyb.place {
+                    Place::Propshaft => (t_s, 0.0),
+                    _ => (0.0, t_s),
+                };
+                self.forward_to_wheels(
+                    &mut p,
+                    g,
+                    t_gb,
+                    (wim, wpm, wwm),
+                    t_wheel,
+                    (add_prop, add_wheel),
+                    h,
+                );
+                p.gearbox = (t_gb * wim - self.gear_fwd(g, t_gb, wim) * wpm) * h;
+                p.retarder += drag_pri * wim * h;
+                (t_cl, t_s, w_s)
+            }
+            None => (t_cl, t_m, wim),
+        };
+        // What reaches the gearbox input: the turbine's torque through a slipping converter.
+        let supplied = slip.map_or(t_cl + t_m, |s| s.torques.turbine);
+        if beyond.is_some() {
+            // Evaluated above, forwards from engine and machine.
+        } else if engine_brakes || supplied > t_req {
             // The chain forwards from what engine and machine give; retarder and brakes take
             // what the road needs beyond.
             let t_gb = supplied - j_input * alpha_in - drag_pri;
-            self.forward_to_wheels(&mut p, g, t_gb, wim, wpm, wwm, t_wheel, h);
+            self.forward_to_wheels(&mut p, g, t_gb, (wim, wpm, wwm), t_wheel, (0.0, 0.0), h);
             p.gearbox = (t_gb * wim - self.gear_fwd(g, t_gb, wim) * wpm) * h;
             p.retarder += drag_pri * wim * h;
         } else {
@@ -535,13 +794,17 @@ impl Powertrain {
             p.final_drive = (t_axle * wpm - t_wheel * wwm) * h;
             p.retarder = (drag_sec * wpm + drag_pri * wim) * h;
         }
-        p.clutch_loss = t_cl * (wem - wim) * h;
+        p.clutch_loss = match slip {
+            Some(s) => (t_cl * wem - s.torques.turbine * wim) * h,
+            None => t_cl * (wem - wim) * h,
+        };
+        let slip_loss = p.clutch_loss;
         if off {
             // The input shaft's jump at a gear change is the machine's to synchronise.
             let sync_in =
                 0.5 * j_input * wi0 * wi0 - 0.5 * prev.j_input * prev.w_input * prev.w_input;
-            if wim > 0.0 {
-                t_m += sync_in / (wim * h);
+            if w_m_shaft > 0.0 {
+                t_m += sync_in / (w_m_shaft * h);
             } else {
                 p.clutch_loss -= sync_in;
             }
@@ -553,17 +816,62 @@ impl Powertrain {
                 p.starter = 0.5 * self.j_engine * we0.min(self.start_speed).powi(2);
             }
             self.engine(&mut p, prev, &start, &end, t_cl, h);
+            if let Some(s) = slip {
+                p.excess_nm += s.short_nm;
+            }
+            if automatic.is_some() {
+                self.shift_loss(&mut p, prev, g, slip_loss);
+            }
         }
         if let Some((hyb, _)) = hybrid {
-            let (p_el, loss) = hyb.electric(wim, t_m);
-            let (w_m, t_mach) = hyb.machine_side(wim, t_m);
+            let (p_el, loss) = hyb.electric(w_m_shaft, t_m);
+            let (w_m, t_mach) = hyb.machine_side(w_m_shaft, t_m);
             p.t_machine = t_mach;
             p.w_machine = w_m;
             p.p_machine = p_el;
-            p.machine_work = t_m * wim * h;
+            p.machine_work = t_m * w_m_shaft * h;
             p.machine_loss = loss * h;
         }
         p
+    }
+
+    /// The speed of a machine's shaft per gearbox-input speed in gear `g`.
+    #[inline]
+    fn kappa(&self, place: Place, g: usize) -> f64 {
+        match place {
+            Place::Input => 1.0,
+            Place::Propshaft => 1.0 / self.gears.ratio(g),
+            Place::Wheels => 1.0 / (self.gears.ratio(g) * self.fd.ratio),
+        }
+    }
+
+    /// The torque a machine past the gearbox must put on its shaft for the wheels to get
+    /// what the road needs, with `t_cl` from the clutch (forwards through gearbox and axle).
+    fn machine_need(&self, s: &ShaftLoads, t_cl: f64) -> f64 {
+        let t_out = self.gear_fwd(s.g, t_cl - s.t_in_side, s.wim);
+        match s.place {
+            Place::Wheels => s.t_wheel - self.axle_fwd(t_out - s.drag_sec, s.wpm),
+            _ => s.t_prop - t_out,
+        }
+    }
+
+    /// The clutch torque the engine must give for the wheels to get what the road needs with
+    /// `t_s` from a machine past the gearbox (backwards).
+    fn engine_need(&self, s: &ShaftLoads, t_s: f64) -> f64 {
+        let t_out = match s.place {
+            Place::Wheels => self.axle_back(s.t_wheel - t_s, s.wpm) + s.drag_sec,
+            _ => s.t_prop - t_s,
+        };
+        self.gear_back(s.g, t_out, s.wim) + s.t_in_side
+    }
+
+    /// An automatic gearbox's shift from `prev`'s gear to `g`: the synchronisation loss the
+    /// engine's step added to the converter's own, `converter_loss`, is the shift elements'.
+    fn shift_loss(&self, p: &mut Point, prev: &RotState, g: usize, converter_loss: f64) {
+        if prev.gear != g && prev.gear != 0 {
+            p.shift_loss = p.clutch_loss - converter_loss;
+            p.clutch_loss = converter_loss;
+        }
     }
 
     /// A hybrid's engine off over the step: no torque, no fuel; a running engine's spin-down
@@ -628,21 +936,21 @@ impl Powertrain {
     }
 
     /// Evaluates the chain forwards from a gearbox input torque `t_gb` (after a primary
-    /// retarder) to the wheels and brakes what the road needs beyond it: a secondary
-    /// retarder's capacity first, then the service brakes.
+    /// retarder), with a machine's torque added on the propeller shaft or at the wheels, to
+    /// the wheels at the mid-step speeds `(input, propeller, wheels)`, and brakes what the road
+    /// needs beyond it: a secondary retarder's capacity first, then the service brakes.
     #[allow(clippy::too_many_arguments)]
     fn forward_to_wheels(
         &self,
         p: &mut Point,
         g: usize,
         t_gb: f64,
-        wim: f64,
-        wpm: f64,
-        wwm: f64,
+        (wim, wpm, wwm): (f64, f64, f64),
         t_wheel: f64,
+        (add_prop, add_wheel): (f64, f64),
         h: f64,
     ) {
-        let t_prop = self.gear_fwd(g, t_gb, wim);
+        let t_prop = self.gear_fwd(g, t_gb, wim) + add_prop;
         let drag_sec = self.retarder_drag(RetarderPosition::Secondary, wpm);
         let mut t_axle = t_prop - drag_sec;
         let mut retarding = 0.0;
@@ -654,13 +962,14 @@ impl Powertrain {
                 t_axle -= retarding;
             }
         }
-        let t_w_drv = self.axle_fwd(t_axle, wpm);
+        let t_w_axle = self.axle_fwd(t_axle, wpm);
+        let t_w_drv = t_w_axle + add_wheel;
         let brake = (t_w_drv - t_wheel).max(0.0);
         let cap = self.brakes.max_torque.0;
         p.brake_short_nm = (brake - cap).max(0.0);
         p.t_brakes = brake.min(cap);
         p.brakes = brake * wwm * h;
         p.retarder = (drag_sec + retarding) * wpm * h;
-        p.final_drive = (t_axle * wpm - t_w_drv * wwm) * h;
+        p.final_drive = (t_axle * wpm - t_w_axle * wwm) * h;
     }
 }

@@ -39,7 +39,7 @@ use drivelab_core::units::{RadPerSec, Seconds, Watts};
 use drivelab_models::battery::Battery;
 
 use crate::hybrid::HybridInput;
-use crate::powertrain::{ClutchState, Point, Powertrain, Road, RotState};
+use crate::powertrain::{Gears, Point, Powertrain, Road, RotState};
 
 /// The default step of the energy mode, s.
 pub const DEFAULT_STEP_S: f64 = 1.0;
@@ -110,6 +110,35 @@ pub const HYBRID_SIGNALS: &[&str] = &[
     "Aux_ElectricWork_J",
     "Engine_StarterWork_J",
     "Engine_StarterLoss_J",
+];
+
+/// The signal an automatic transmission records for a column of [`SIGNALS`]: the
+/// converter's lock-up state and loss where a clutch's would be (the forward mode's names).
+fn automatic_name(n: &'static str) -> &'static str {
+    match n {
+        "Clutch_State_1" => "TorqueConverter_LockupState_1",
+        "Clutch_Loss_J" => "TorqueConverter_Loss_J",
+        n => n,
+    }
+}
+
+/// What an automatic transmission adds after [`SIGNALS`]: a running sum.
+pub const AUTOMATIC_SIGNALS: &[&str] = &["Gearbox_ShiftLoss_J"];
+
+/// An automatic transmission's meters in place of the clutch's, as [`METERS`].
+pub const AUTOMATIC_METERS: &[(&str, Role, &str, &str)] = &[
+    (
+        "TorqueConverter_Loss_J",
+        Role::Loss,
+        "torque_converter",
+        "driveline",
+    ),
+    (
+        "Gearbox_ShiftLoss_J",
+        Role::Loss,
+        "shift_elements",
+        "driveline",
+    ),
 ];
 
 /// The meters a hybrid adds, as [`METERS`].
@@ -291,11 +320,17 @@ struct Recorder {
     /// since the start, kg: the last columns.
     species: Vec<usize>,
     emitted: Vec<f64>,
+    /// An automatic transmission's shift elements' loss since the start, J (`None`: a
+    /// clutch).
+    shift_loss: Option<f64>,
 }
 
 impl Recorder {
-    fn new(capacity: usize, hybrid: bool, species: Vec<usize>) -> Self {
-        let n = SIGNALS.len() + if hybrid { HYBRID_SIGNALS.len() } else { 0 } + species.len();
+    fn new(capacity: usize, hybrid: bool, automatic: bool, species: Vec<usize>) -> Self {
+        let n = SIGNALS.len()
+            + if hybrid { HYBRID_SIGNALS.len() } else { 0 }
+            + usize::from(automatic)
+            + species.len();
         Self {
             time: Vec::with_capacity(capacity),
             columns: (0..n).map(|_| Vec::with_capacity(capacity)).collect(),
@@ -304,6 +339,7 @@ impl Recorder {
             fuel_kg: 0.0,
             emitted: vec![0.0; species.len()],
             species,
+            shift_loss: automatic.then_some(0.0),
         }
     }
 
@@ -350,6 +386,9 @@ impl Recorder {
             m[k] += x;
         }
         m[11] = p.kinetic;
+        if let Some(s) = &mut self.shift_loss {
+            *s += p.shift_loss;
+        }
         self.fuel_kg += p.fuel_kgps * h;
         for (m, &k) in self.emitted.iter_mut().zip(&self.species) {
             *m += p.emission_gps[k] * 1e-3 * h;
@@ -393,6 +432,9 @@ impl Recorder {
         for (k, x) in self.meters.iter().enumerate() {
             self.columns[FIRST_METER + k].push(*x);
         }
+        if let Some(x) = self.shift_loss {
+            self.columns[SIGNALS.len()].push(x);
+        }
         if let Some(m) = &self.electric {
             let b = |x: bool| if x { 1.0 } else { 0.0 };
             let values = [
@@ -417,13 +459,16 @@ impl Recorder {
 
     fn into_trace(self) -> Trace {
         let hybrid = self.electric.is_some();
+        let automatic = self.shift_loss.is_some();
         let names = SIGNALS
             .iter()
-            .chain(HYBRID_SIGNALS.iter().filter(|_| hybrid))
+            .map(|&n| if automatic { automatic_name(n) } else { n })
+            .chain(AUTOMATIC_SIGNALS.iter().filter(|_| automatic).copied())
+            .chain(HYBRID_SIGNALS.iter().filter(|_| hybrid).copied())
             .chain(
                 self.species
                     .iter()
-                    .map(|&k| &drivelab_core::emission::SPECIES[k].1),
+                    .map(|&k| drivelab_core::emission::SPECIES[k].1),
             )
             .map(|s| s.to_string())
             .collect();
@@ -527,8 +572,9 @@ fn run(
     steps: u64,
 ) -> Result<EnergyRun, CoreError> {
     let pt = Powertrain::new(p)?;
-    let n_gears = pt.gearbox.gears();
-    let start_gear = pt.tcu.start_gear();
+    let n_gears = pt.gears.count();
+    let start_gear = pt.gears.start_gear();
+    let automatic = matches!(pt.gears, Gears::Automatic(_));
     let mission = matches!(target, Target::Mission(_));
     let hybrid = pt.hybrid.as_ref();
     let species = pt
@@ -537,7 +583,7 @@ fn run(
         .as_ref()
         .map(|e| e.species().collect())
         .unwrap_or_default();
-    let mut rec = Recorder::new(steps as usize + 1, hybrid.is_some(), species);
+    let mut rec = Recorder::new(steps as usize + 1, hybrid.is_some(), automatic, species);
     // A hybrid's battery, and its controller's mode (it starts electric) and engine-on time.
     let mut battery: Option<Battery> = hybrid.map(|h| h.battery.clone());
     let mut electric = hybrid.is_some();
@@ -627,35 +673,14 @@ fn run(
         let next = if pnt.v1 <= 0.0 {
             (gear != start_gear).then_some(start_gear)
         } else {
-            pt.tcu
-                .rule(
-                    gear,
-                    pnt.w_in1,
-                    pnt.w_out1,
-                    pnt.clutch == ClutchState::Locked as u8,
-                    pnt.load,
-                    since_shift,
-                )
+            pt.next_gear(gear, &pnt, since_shift)
                 .filter(|&g| g != gear && (1..=n_gears).contains(&g))
         };
         if let Some(g2) = next {
-            let from = gear;
             (pnt, limited) = solve(&pt, g2, v, v_target, h, road, &rot, x.as_ref());
+            shifts.push(shift_event(t, h, gear, g2, &rot, v));
             gear = g2;
             since_shift = 0.0;
-            shifts.push(ShiftEvent {
-                start_s: t,
-                end_s: t + h,
-                from_gear: from as u32,
-                to_gear: g2 as u32,
-                up: g2 > from,
-                duration_s: 0.0,
-                engine_rpm: rot.w_engine * RADPS_TO_RPM,
-                speed_kmh: v * MPS_TO_KMH,
-                peak_jerk_mps3: 0.0,
-                accel_drop_mps2: 0.0,
-                friction_energy_j: 0.0,
-            });
         }
         // A hybrid: the controller's mode for this step (engine start or stop within it).
         if let (Some(hyb), Some(xi)) = (hybrid, x) {
@@ -765,6 +790,23 @@ fn run(
     })
 }
 
+/// A quasi-static shift from gear `from` to `to` over the step from `t` (after `rot`, at `v`).
+fn shift_event(t: f64, h: f64, from: usize, to: usize, rot: &RotState, v: f64) -> ShiftEvent {
+    ShiftEvent {
+        start_s: t,
+        end_s: t + h,
+        from_gear: from as u32,
+        to_gear: to as u32,
+        up: to > from,
+        duration_s: 0.0,
+        engine_rpm: rot.w_engine * RADPS_TO_RPM,
+        speed_kmh: v * MPS_TO_KMH,
+        peak_jerk_mps3: 0.0,
+        accel_drop_mps2: 0.0,
+        friction_energy_j: 0.0,
+    }
+}
+
 /// Keeps the longest [`MAX_STRETCHES`] stretches, in time order.
 fn push_stretch(v: &mut Vec<Stretch>, st: Stretch) {
     v.push(st);
@@ -778,13 +820,17 @@ fn push_stretch(v: &mut Vec<Stretch>, st: Stretch) {
     }
 }
 
-/// The meters of [`METERS`] a vehicle has (a retarder's only with a retarder), and a
+/// The meters of [`METERS`] a vehicle has (a retarder's only with a retarder; an automatic
+/// transmission's [`AUTOMATIC_METERS`] in place of the clutch's), and a
 /// hybrid's of [`HYBRID_METERS`] (the electric auxiliaries' only where they draw).
 pub fn meters(p: &VehicleParams) -> Vec<MeterSpec> {
     let hybrid = p.hybrid.is_some();
+    let automatic = p.torque_converter.is_some();
     METERS
         .iter()
         .filter(|m| m.0 != "Retarder_Loss_J" || p.retarder.is_some())
+        .filter(|m| !automatic || m.0 != "Clutch_Loss_J")
+        .chain(AUTOMATIC_METERS.iter().filter(|_| automatic))
         .chain(HYBRID_METERS.iter().filter(|m| {
             hybrid && (m.0 != "Aux_ElectricWork_J" || p.auxiliaries.electric_power_w > 0.0)
         }))

@@ -4,7 +4,7 @@ use drivelab_analysis::energy::energy_audit;
 use drivelab_core::signal::Override;
 use drivelab_core::units::{NewtonMeters, RadPerSec, KMH_TO_MPS};
 use drivelab_energy::limits;
-use drivelab_energy::powertrain::Powertrain;
+use drivelab_energy::powertrain::{Gears, Powertrain, Road, RotState};
 use drivelab_energy::run::{meters, run_cycle, run_mission};
 use drivelab_io::{cycle_csv, embedded, mission_csv, vehicle_file};
 use drivelab_sim::{DriveCycle, RunConfig, Simulation, Vehicle, VehicleParams};
@@ -110,11 +110,16 @@ fn steady_cruise_burns_what_the_closed_form_says() {
     assert!((col("Vehicle_Speed_kmh") - 50.0).abs() < 1e-9);
 }
 
-/// The forward mode on the same vehicle: fuel within 2 % on a smooth cycle, 4 % in stop-and-go.
+/// The forward mode on the same vehicle: fuel within 2 % on a smooth cycle, 4 % in stop-and-go
+/// (the automatic bus on its smooth cycle; tests/energy/agreement.py has the rest).
 #[test]
 fn agrees_with_the_forward_mode() {
-    let p = preset("city-bus");
-    for (cycle, tol) in [("hwfet", 2.0), ("manhattan_bus", 4.0)] {
+    for (name, cycle, tol) in [
+        ("city-bus", "hwfet", 2.0),
+        ("city-bus", "manhattan_bus", 4.0),
+        ("city-bus-at", "hwfet", 2.0),
+    ] {
+        let p = preset(name);
         let c = cycle_csv::load_cycle(cycle).unwrap();
         let e = run_cycle(&p, &c, 1.0).unwrap().result;
         let f = Simulation::new(&p, c.clone(), &RunConfig::default())
@@ -127,7 +132,7 @@ fn agrees_with_the_forward_mode() {
         let d = 100.0 * (fuel(&e) - fuel(&f)) / fuel(&f);
         assert!(
             d.abs() <= tol,
-            "{cycle}: energy mode {d:+.2} % from the forward mode"
+            "{name} {cycle}: energy mode {d:+.2} % from the forward mode"
         );
     }
 }
@@ -212,13 +217,15 @@ fn missions_complete_and_close() {
 
 #[test]
 fn what_it_cannot_drive_is_refused_by_name() {
-    for (name, what) in [
-        ("city-bus-at", "torque converter"),
-        ("city-bus-at6", "torque converter"),
-    ] {
-        let e = Powertrain::new(&preset(name)).unwrap_err().to_string();
-        assert!(e.contains(what) && e.contains("--mode forward"), "{e}");
-    }
+    // A hybrid with an automatic transmission (the forward mode refuses it too).
+    let mut p = preset("city-bus-at");
+    let h = preset("hybrid-truck");
+    (p.electric_machine, p.battery, p.hybrid) = (h.electric_machine, h.battery, h.hybrid);
+    let e = Powertrain::new(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("torque converter") && e.contains("--mode forward"),
+        "{e}"
+    );
     let c = cycle_csv::load_cycle("ny_bus").unwrap();
     for h in [0.0, -1.0, f64::NAN, 20.0] {
         let e = run_cycle(&preset("city-bus"), &c, h)
@@ -248,34 +255,40 @@ proptest! {
 
 /// A grade sweep −30 … +30 % holding 50 km/h in both modes: never an error or a NaN, and where
 /// the vehicle cannot hold the speed the result says so.
+/// The energy mode at 50 km/h on `grade` %: finite, closed, and at the target unless its
+/// report says it could not hold it.
+fn holds_or_says_where_not(p: &VehicleParams, grade: f64) {
+    let er = run_cycle(p, &hold(50.0, grade, 30.0, 60.0), 1.0).unwrap();
+    let tr = &er.result.trace;
+    let name = &p.name;
+    assert!(tr.first_non_finite().is_none(), "{name} at {grade} %");
+    let (res, _) = residual_pct(&er.result);
+    assert!(res <= 1e-6, "{name} at {grade} %: residual {res} %");
+    let v = tr.column("Vehicle_Speed_kmh").unwrap();
+    let end = v[v.len() - 1];
+    let limited_at_end = er
+        .report
+        .stretches
+        .last()
+        .is_some_and(|s| s.to_s >= 90.0 - 1e-9);
+    if limited_at_end {
+        assert!((end - 50.0).abs() > 0.03, "{name} at {grade} %: {end} km/h");
+    } else {
+        assert!(
+            (end - 50.0).abs() < 1e-6,
+            "{name} at {grade} %: {end} km/h, not reported"
+        );
+    }
+}
+
 #[test]
 fn grade_sweep_never_fails_in_either_mode() {
     let p = preset("long-haul-40t");
+    let at = preset("city-bus-at");
     for grade in -30..=30 {
         let grade = f64::from(grade);
-        let er = run_cycle(&p, &hold(50.0, grade, 30.0, 60.0), 1.0).unwrap();
-        let tr = &er.result.trace;
-        assert!(tr.first_non_finite().is_none(), "energy mode at {grade} %");
-        let (res, _) = residual_pct(&er.result);
-        assert!(res <= 1e-6, "energy mode at {grade} %: residual {res} %");
-        let v = tr.column("Vehicle_Speed_kmh").unwrap();
-        let end = v[v.len() - 1];
-        let limited_at_end = er
-            .report
-            .stretches
-            .last()
-            .is_some_and(|s| s.to_s >= 90.0 - 1e-9);
-        if limited_at_end {
-            assert!(
-                (end - 50.0).abs() > 0.03,
-                "energy mode at {grade} %: {end} km/h"
-            );
-        } else {
-            assert!(
-                (end - 50.0).abs() < 1e-6,
-                "energy mode at {grade} %: {end} km/h, not reported"
-            );
-        }
+        holds_or_says_where_not(&p, grade);
+        holds_or_says_where_not(&at, grade);
         // The forward mode on the same cycle (shorter).
         let cfg = RunConfig {
             record_hz: 1.0,
@@ -312,4 +325,119 @@ fn the_imported_fastsim_fusion_burns_what_fastsim_says() {
         let (res, _) = residual_pct(&r);
         assert!(res <= 1e-6);
     }
+}
+
+/// The automatic presets (torque converter, lock-up, automatic gearbox).
+const AUTOMATIC: [&str; 2] = ["city-bus-at", "city-bus-at6"];
+
+fn automatic(pt: &Powertrain) -> &drivelab_energy::automatic::Automatic {
+    match &pt.gears {
+        Gears::Automatic(a) => a,
+        Gears::Stepped { .. } => panic!("not an automatic transmission"),
+    }
+}
+
+#[test]
+fn automatic_transmissions_close_their_balance_with_the_forward_modes_meters() {
+    for name in AUTOMATIC {
+        let p = preset(name);
+        let v = Vehicle::build(&p).unwrap();
+        let forward = v.registry.meters();
+        let ms = meters(&p);
+        for m in &ms {
+            assert!(forward.contains(m), "{name}: {m:?} is not a forward meter");
+        }
+        assert!(ms.iter().any(|m| m.key == "torque_converter"));
+        assert!(!ms.iter().any(|m| m.key == "clutch"));
+        for cycle in ["manhattan_bus", "hwfet", "ny_bus"] {
+            let c = cycle_csv::load_cycle(cycle).unwrap();
+            let r = run_cycle(&p, &c, 1.0).unwrap().result;
+            assert!(r.trace.first_non_finite().is_none(), "{name} {cycle}");
+            let (res, pos) = residual_pct(&r);
+            assert!(pos > 0.0 && res <= 1e-6, "{name} {cycle}: residual {res} %");
+            let last = |s: &str| *r.trace.column(s).unwrap().last().unwrap();
+            assert!(last("TorqueConverter_Loss_J") > 0.0, "{name} {cycle}");
+            assert!(last("Gearbox_ShiftLoss_J") >= 0.0, "{name} {cycle}");
+            assert!(!r.shifts.is_empty(), "{name} {cycle}: no shift");
+        }
+    }
+}
+
+/// Standing in gear with the brakes on, the idling engine carries the converter's pump torque
+/// at stall, `MP(0)·(ω_idle/ω_ref)²`, and its auxiliaries.
+#[test]
+fn a_stalled_converter_loads_the_idling_engine() {
+    let p = preset("city-bus-at");
+    let pt = Powertrain::new(&p).unwrap();
+    let idle = pt.idle();
+    let c = DriveCycle::new("stand", vec![0.0, 20.0], vec![0.0, 0.0], vec![0.0; 2]).unwrap();
+    let r = run_cycle(&p, &c, 1.0).unwrap().result;
+    let t = r.trace.column("Engine_Torque_Nm").unwrap()[10];
+    let expected = automatic(&pt).converter.torques(idle, 0.0).pump
+        + p.auxiliaries.build().unwrap().torque(RadPerSec(idle)).0;
+    assert!((t - expected).abs() < 1e-9 * expected, "{t} vs {expected}");
+    let w = r.trace.column("Engine_Speed_rpm").unwrap()[10];
+    assert!((w * std::f64::consts::PI / 30.0 - idle).abs() < 1e-9);
+}
+
+/// Below the lock-up speed the converter slips: at a steady crawl up a grade the pump speed
+/// is where the converter's own curves give the turbine torque the road needs, and the engine
+/// gives the pump torque there and its auxiliaries.
+#[test]
+fn a_slipping_converter_meets_the_road_on_its_curves() {
+    let p = preset("city-bus-at");
+    let pt = Powertrain::new(&p).unwrap();
+    let at = automatic(&pt);
+    let v = 5.0 * KMH_TO_MPS;
+    let w_t = v / pt.radius * pt.total_ratio(1);
+    let road = Road::from_grade_pct(4.0);
+    let mut prev = RotState {
+        gear: 1,
+        lockup: false,
+        w_engine: pt.idle(),
+        w_input: w_t,
+        j_input: 0.0,
+    };
+    let first = pt.step(1, v, v, 1.0, road, &prev, None);
+    prev.w_engine = first.rot.w_engine;
+    prev.j_input = first.rot.j_input;
+    let q = pt.step(1, v, v, 1.0, road, &prev, None);
+    assert_eq!(q.clutch, 0, "the lock-up is open below its speed");
+    let tq = at.converter.torques(q.w_engine, w_t);
+    assert!(tq.speed_ratio > 0.0 && tq.speed_ratio < 1.0);
+    assert!(q.t_req_in > 0.0);
+    assert!(
+        (tq.turbine - q.t_req_in).abs() < 1e-6 * q.t_req_in,
+        "turbine {} vs road {}",
+        tq.turbine,
+        q.t_req_in
+    );
+    assert!(
+        (q.t_engine - q.t_aux - tq.pump).abs() < 1e-9 * tq.pump,
+        "engine {} − aux {} vs pump {}",
+        q.t_engine,
+        q.t_aux,
+        tq.pump
+    );
+    // The converter's loss is its two shafts' power difference.
+    let loss = tq.pump * q.w_engine - tq.turbine * w_t;
+    assert!((q.clutch_loss - loss).abs() < 1e-6 * loss);
+}
+
+/// At cruise the lock-up is closed, as the TCU's rule has it.
+#[test]
+fn the_lock_up_closes_at_cruise() {
+    let p = preset("city-bus-at");
+    let c = cycle_csv::load_cycle("hwfet").unwrap();
+    let r = run_cycle(&p, &c, 1.0).unwrap().result;
+    let v = r.trace.column("Vehicle_Speed_kmh").unwrap();
+    let lu = r.trace.column("TorqueConverter_LockupState_1").unwrap();
+    let fast: Vec<f64> = v
+        .iter()
+        .zip(lu)
+        .filter(|(v, _)| **v > 40.0)
+        .map(|(_, l)| *l)
+        .collect();
+    let locked = fast.iter().filter(|l| **l == 2.0).count();
+    assert!(fast.len() > 300 && locked as f64 >= 0.95 * fast.len() as f64);
 }

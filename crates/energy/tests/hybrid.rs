@@ -1,4 +1,4 @@
-//! The energy mode on a P2 hybrid: its balance (engine, machine and battery), closed forms in
+//! The energy mode on a parallel hybrid (P2; P3 and P4 moved from it): its balance (engine, machine and battery), closed forms in
 //! electric drive, regeneration against the same truck without its hybrid system, charge
 //! sustaining, and the forward mode on the same vehicle.
 
@@ -232,14 +232,62 @@ fn agrees_with_the_forward_mode() {
     }
 }
 
+/// The truck with its machine moved to the propeller shaft (P3, join ratio 3) or the wheels
+/// (P4, join ratio 8), as the forward mode's test moves it.
+fn moved(position: &str, join_ratio: f64) -> VehicleParams {
+    let text = vehicle_file::to_toml(&truck()).unwrap();
+    let text = text
+        .replace("position = \"p2\"", &format!("position = \"{position}\""))
+        .replace("join_ratio = 1.0", &format!("join_ratio = {join_ratio:.1}"));
+    let p = vehicle_file::parse_vehicle(&text, "moved.toml").unwrap();
+    assert_eq!(p.electric_machine.as_ref().unwrap().join_ratio, join_ratio);
+    p
+}
+
+/// P3 and P4: the balance closes, the machine drives and regenerates, the cycle is followed,
+/// the charge-corrected fuel is the forward mode's within 10 %, and the machine helps climb.
 #[test]
-fn a_machine_the_energy_mode_cannot_place_is_refused_by_name() {
+fn p3_and_p4_machines_drive_and_regenerate_with_the_audit_closed() {
+    for (pos, r) in [("p3", 3.0), ("p4", 8.0)] {
+        let p = moved(pos, r);
+        let c = cycle_csv::load_cycle("cbd_truck").unwrap();
+        let e = run_cycle(&p, &c, 1.0).unwrap().result;
+        let res = residual_pct(&e);
+        assert!(res <= 1e-6, "{pos}: residual {res} %");
+        let em = e.trace.column("Em_Torque_Nm").unwrap();
+        assert!(em.iter().any(|t| *t > 50.0), "{pos} never drives");
+        assert!(em.iter().any(|t| *t < -50.0), "{pos} never regenerates");
+        let f = Simulation::new(&p, c.clone(), &RunConfig::default())
+            .unwrap()
+            .run();
+        let (fe, ff) = (corrected_fuel(&e), corrected_fuel(&f));
+        let d = 100.0 * (fe - ff) / ff;
+        assert!(d.abs() <= 10.0, "{pos}: {d:+.2} % ({fe} vs {ff} kg)");
+        // Past the gearbox too, the machine adds to the lowest gear's climb.
+        let hy = drivelab_energy::limits::max_grades(&p).unwrap();
+        let conv = drivelab_energy::limits::max_grades(&p.without_hybrid()).unwrap();
+        assert!(
+            hy[0].max_grade_pct > conv[0].max_grade_pct + 1.0,
+            "{pos}: {} % against {} %",
+            hy[0].max_grade_pct,
+            conv[0].max_grade_pct
+        );
+    }
+}
+
+/// A machine on a shaft the energy mode does not know is refused by name.
+#[test]
+fn a_machine_on_an_unknown_shaft_is_refused_by_name() {
     let mut p = truck();
-    let text = vehicle_file::to_toml(&p).unwrap();
-    let text = text.replace("position = \"p2\"", "position = \"p4\"");
-    p = vehicle_file::parse_vehicle(&text, "p4.toml").unwrap();
+    p.topology
+        .entry("electric_machine".into())
+        .or_default()
+        .insert("shaft".into(), "crankshaft".into());
     let e = Powertrain::new(&p).unwrap_err().to_string();
-    assert!(e.contains("P4") && e.contains("--mode forward"), "{e}");
+    assert!(
+        e.contains("crankshaft") && e.contains("--mode forward"),
+        "{e}"
+    );
 }
 
 /// A grade sweep −30 … +30 % holding 30 km/h: never an error or a NaN, the balance closes,

@@ -174,6 +174,8 @@ pub struct AutomaticGearbox {
     /// Each gear's steady efficiency (clutch per gear: as given; planetary: the mesh
     /// efficiency once per set whose members turn relative to each other).
     efficiencies: Vec<f64>,
+    /// Each gear's inertia of every member reflected to the input, `Σ J_m·(ω_m/ω_in)²`.
+    input_inertias: Vec<f64>,
     tau: f64,
     kiss: f64,
     static_factor: f64,
@@ -274,6 +276,7 @@ impl AutomaticGearboxParams {
             table: Vec::new(),
             ratios: Vec::new(),
             efficiencies: Vec::new(),
+            input_inertias: Vec::new(),
             tau: self.pressure_time_constant_s,
             kiss: self.kiss_point_pct / 100.0,
             static_factor: self.static_factor,
@@ -345,6 +348,11 @@ impl AutomaticGearboxParams {
         }
         g.ratios = self.ratios.clone();
         g.efficiencies = self.efficiencies.clone();
+        g.input_inertias = self
+            .ratios
+            .iter()
+            .map(|i| self.input_inertia_kgm2 + self.output_inertia_kgm2 / (i * i))
+            .collect();
         Ok(())
     }
 
@@ -485,9 +493,10 @@ impl AutomaticGearboxParams {
             }
         }
         for gi in 0..g.table.len() {
-            let (ratio, eff) = g.gear_ratio(gi)?;
+            let (ratio, eff, j) = g.gear_ratio(gi)?;
             g.ratios.push(ratio);
             g.efficiencies.push(eff);
+            g.input_inertias.push(j);
         }
         Ok(())
     }
@@ -496,8 +505,9 @@ impl AutomaticGearboxParams {
 impl AutomaticGearbox {
     /// The ratio of gear index `gi` from the Willis relations with its elements stuck, and its
     /// steady efficiency (the mesh efficiency once per set that does not turn as a block);
-    /// refuses a gear that ties the gearset up or leaves it loose.
-    fn gear_ratio(&self, gi: usize) -> Result<(f64, f64), CoreError> {
+    /// refuses a gear that ties the gearset up or leaves it loose; and its members' inertia
+    /// reflected to the input.
+    fn gear_ratio(&self, gi: usize) -> Result<(f64, f64, f64), CoreError> {
         let n = self.members.len();
         let mut rows: Vec<f64> = Vec::new();
         for &(s, r, c, k) in &self.sets {
@@ -569,13 +579,29 @@ impl AutomaticGearbox {
                 (v[s] - v[c]).abs() > 1e-9 * scale || (v[r] - v[c]).abs() > 1e-9 * scale
             })
             .count();
-        Ok((wi / wo, self.mesh_efficiency.powi(meshing as i32)))
+        let reflected = self
+            .members
+            .iter()
+            .zip(v)
+            .map(|((_, j), vm)| j * (vm / wi) * (vm / wi))
+            .sum();
+        Ok((
+            wi / wo,
+            self.mesh_efficiency.powi(meshing as i32),
+            reflected,
+        ))
     }
 
     /// Steady efficiency of gear `g ≥ 1` (what a quasi-static estimate such as the
     /// gradeability uses; the dynamic model takes its losses from the sets themselves).
     pub fn efficiency(&self, g: usize) -> f64 {
         self.efficiencies[g - 1]
+    }
+
+    /// Inertia of the whole gearset in gear `g ≥ 1` reflected to the input, kg·m² (what a
+    /// quasi-static model turns with the input shaft).
+    pub fn input_inertia(&self, g: usize) -> f64 {
+        self.input_inertias[g - 1]
     }
 
     /// Forward gears.

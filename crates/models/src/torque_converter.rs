@@ -300,6 +300,12 @@ impl TorqueConverter {
         (t / (mp0 * self.inv_ref_w2)).sqrt()
     }
 
+    /// The lock-up clutch's static capacity at full pressure, N·m (what it holds once
+    /// closed).
+    pub fn lockup_holding_torque(&self) -> f64 {
+        self.lockup_max * self.lockup_static
+    }
+
     /// Torque ratio at stall.
     pub fn stall_torque_ratio(&self) -> f64 {
         self.curves.eval(0.0)[1]

@@ -8,7 +8,8 @@
 //! loss maps out read a loaded truck 1.8 grade points too optimistic in 1st). A P2 hybrid's
 //! machine assists beyond the engine's full load within its limit and the battery's window.
 //!
-//! With a torque converter (which the energy mode does not model yet) the closed form holds:
+//! With a torque converter the closed form holds (it reaches down to stall, `ν = 0`, which the
+//! energy mode's scan over engine speed from idle does not):
 //! in gear `g` at engine speed `ω` on the full-load curve the tractive force at the wheels is
 //! `F(ω) = (T_max(ω) − T_aux(ω))·i_g·i_fd·η_g·η_fd / r − ½ρ·CdA·v²` with `v = ω·r/(i_g·i_fd)`.
 //! Steady climbing on angle `α` needs `F = m·g·(sin α + f·cos α)`, so with `tan φ = f`
