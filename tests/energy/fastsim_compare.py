@@ -13,6 +13,12 @@ FASTSim's: the auxiliaries drivelab powers from the vehicle's momentum under fue
 file has DFCO off, so it burns fuel for them), and the launch clutch slip and the engine's
 inertia at shifts that FASTSim does not model. --check exits 1 unless the energy mode is
 within 3 % of FASTSim (as shipped) on both cycles.
+
+A second table holds FASTSim's 2016 Toyota Prius Two, imported as a P2 hybrid (FASTSim adds the
+machine's power to the engine's ahead of one transmission efficiency). It is printed, not held
+to a tolerance: drivelab drives it with its own rule-based charge-sustaining controller under
+FASTSim's limits, where FASTSim's greedy controller with dynamic SOC buffers runs the engine at
+its most efficient power and balances the SOC by repeating the run.
 """
 import csv, os, subprocess, sys, tempfile, time, warnings
 
@@ -24,6 +30,7 @@ import drivelab_cli
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 VEHICLE = os.path.join(ROOT, "data", "fastsim-source", "2012_Ford_Fusion.yaml")
+HYBRID = os.path.join(ROOT, "data", "fastsim-source", "2016_TOYOTA_Prius_Two.yaml")
 LHV = 43.2e6
 CYCLES = ["udds", "hwfet"]
 KWH = 3.6e6
@@ -32,19 +39,25 @@ KWH = 3.6e6
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
 
-def fastsim_run(cycle, dfco):
-    veh = fsim.Vehicle.from_file(VEHICLE)
-    if dfco:
-        veh.set_dfco_params(True, 0.1, 0.0)
+def walk(veh, cycle, repeats):
+    """FASTSim's `SimDrive.walk()` on its shipped `cycle`: the vehicle's result dict and the
+    best time of `repeats` runs, s."""
     cyc = fsim.Cycle.from_resource(cycle + ".csv")
     best = None
-    for _ in range(5):
+    for _ in range(repeats):
         sd = fsim.SimDrive(veh, cyc)
         t = time.perf_counter()
         sd.walk()
         dt = time.perf_counter() - t
         best = dt if best is None else min(best, dt)
-    d = sd.to_dict()["veh"]
+    return sd.to_dict()["veh"], best
+
+
+def fastsim_run(cycle, dfco):
+    veh = fsim.Vehicle.from_file(VEHICLE)
+    if dfco:
+        veh.set_dfco_params(True, 0.1, 0.0)
+    d, best = walk(veh, cycle, 5)
     fc = d["pt_type"]["Conv"]["fc"]["state"]
     st = d["state"]
     return {
@@ -57,6 +70,58 @@ def fastsim_run(cycle, dfco):
         "engine": (fc["energy_prop_joules"] + fc["energy_aux_joules"]) / KWH,
         "ms": best * 1e3,
     }
+
+
+def fastsim_hybrid_run(cycle):
+    """FASTSim's Prius as shipped: its controller, and its SOC balance iteration (the run
+    repeated from the end SOC until start and end agree)."""
+    d, best = walk(fsim.Vehicle.from_file(HYBRID), cycle, 3)
+    hev = d["pt_type"]["HEV"]
+    return {
+        "fuel_kg": hev["fc"]["state"]["energy_fuel_joules"] / LHV,
+        "stored_kwh": hev["res"]["state"]["energy_out_chemical_joules"] / KWH,
+        "distance_km": d["state"]["dist_meters"] / 1e3,
+        "brakes": -d["state"]["energy_brake_joules"] / KWH,
+        "ms": best * 1e3,
+    }
+
+
+def drivelab_hybrid_run(binary, work, vehicle, cycle, mode):
+    s = drivelab_cli.run(binary, work, ["--vehicle", vehicle, "--cycle", cycle], mode, f"hev-{cycle}-{mode}")
+    stored = s["battery_delta_e_kwh"]
+    return {
+        "fuel_kg": s["fuel_kg"],
+        "corrected_kg": s["fuel_kg"] * (1.0 + stored / s["energy_kwh"]["engine_positive"]),
+        "stored_kwh": stored,
+        "distance_km": s["distance_km"],
+        "brakes": s["energy_kwh"]["brakes"],
+        "engine_off_pct": s["engine_off_pct"],
+        "residual_pct": s["energy_residual_pct"],
+        "ms": s["wall_time_s"] * 1e3,
+    }
+
+
+def hybrid_table(binary, work, bad):
+    """FASTSim's Prius (a hybrid) side by side: not held to a tolerance (different controllers)."""
+    toml = os.path.join(work, "prius.toml")
+    subprocess.run([binary, "import", "fastsim", HYBRID, "-o", toml], check=True, cwd=ROOT,
+                   stdout=subprocess.DEVNULL)
+    print("\nFASTSim's 2016 Toyota Prius Two (HEV), imported as a P2 hybrid; drivelab's fuel also "
+          "charge-corrected, m_f·(1 + ΔE_stored/W_engine,+)\n")
+    print("| cycle | run | fuel (kg) | charge-corrected (kg) | vs FASTSim | battery energy out (kWh) | distance (km) | brakes (kWh) | engine off | time per run |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for cycle in CYCLES:
+        fs = fastsim_hybrid_run(cycle)
+        print(f"| {cycle} | FASTSim 3.1.0 (SOC balanced) | {fs['fuel_kg']:.4f} | {fs['fuel_kg']:.4f} | | "
+              f"{fs['stored_kwh']:+.4f} | {fs['distance_km']:.3f} | {fs['brakes']:.3f} | | {fs['ms']:.2f} ms |")
+        for label, mode in [("drivelab --mode energy (1 s)", "energy"), ("drivelab forward (1 ms)", "forward")]:
+            r = drivelab_hybrid_run(binary, work, toml, cycle, mode)
+            d = 100.0 * (r["corrected_kg"] - fs["fuel_kg"]) / fs["fuel_kg"]
+            print(f"| {cycle} | {label} | {r['fuel_kg']:.4f} | {r['corrected_kg']:.4f} | {d:+.2f} % | "
+                  f"{r['stored_kwh']:+.4f} | {r['distance_km']:.3f} | {r['brakes']:.3f} | "
+                  f"{r['engine_off_pct']:.0f} % | {r['ms']:.2f} ms |")
+            if r["residual_pct"] > 1e-5:
+                bad.append(f"prius {cycle} {mode}: residual {r['residual_pct']} %")
 
 
 def drivelab_run(binary, work, vehicle, cycle, mode):
@@ -162,6 +227,7 @@ def main():
                 bad.append(f"{cycle}: energy mode {d:+.2f} % from FASTSim")
         print()
         print("\n".join(notes))
+        hybrid_table(binary, work, bad)
     for b in bad:
         print("FAIL", b, file=sys.stderr)
     if check and bad:

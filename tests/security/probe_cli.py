@@ -88,8 +88,12 @@ for g in ["60", "-60", "1e6", "nan"]:
          ["run", "--quiet", "--mode", "energy", "--vehicle", "hybrid-truck", "--cycle", steep])
 # FASTSim vehicle files that are not what they claim.
 FUSION = open(os.path.join(ROOT, "data/fastsim-source/2012_Ford_Fusion.yaml")).read()
+PRIUS = open(os.path.join(ROOT, "data/fastsim-source/2016_TOYOTA_Prius_Two.yaml")).read()
 for name, text in {
-    "HEV": FUSION.replace("  Conv:", "  HEV:", 1), "no mass": FUSION.replace("mass_kilograms: 1644.2724500334996", "mass_kilograms: ~"),
+    "HEV without machine": FUSION.replace("  Conv:", "  HEV:", 1), "BEV": FUSION.replace("  Conv:", "  BEV:", 1),
+    "HEV thermal battery": PRIUS.replace("Constant: 0.98", "CRateTemperature: 0.98", 1),
+    "HEV SOC window upside down": PRIUS.replace("min_soc: 0.25", "min_soc: 0.99", 1),
+    "HEV machine power 0": PRIUS.replace("pwr_out_max_watts: 53000.0", "pwr_out_max_watts: 0.0", 1), "no mass": FUSION.replace("mass_kilograms: 1644.2724500334996", "mass_kilograms: ~"),
     "negative power": FUSION.replace("pwr_out_max_watts: 130500.0", "pwr_out_max_watts: -1.0", 1),
     "efficiency 0": FUSION.replace("- 0.1\n", "- 0.0\n", 1), "truncated": FUSION[: len(FUSION) // 3], "not yaml": "{{{[",
 }.items():

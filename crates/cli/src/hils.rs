@@ -381,7 +381,9 @@ pub fn hils(a: &HilsArgs) -> Res {
         .map(|r| {
             let w = drivelab_core::units::RadPerSec(r[1] * RPM_TO_RADPS);
             let fr = engine.friction(w).0;
-            if r[1] > 0.0 && r[2] > -fr + 1e-9 {
+            // Fuelled: turning at or above the stall speed (below it the engine is stopped,
+            // spinning down on its friction) with more torque than it takes to motor it.
+            if r[1] >= params.engine.stall_speed_rpm && r[2] > -fr + 1e-9 {
                 engine
                     .fuel_rate(w, drivelab_core::units::NewtonMeters(r[2]))
                     .0

@@ -338,3 +338,45 @@ fn the_machine_assists_the_climb() {
     }
     assert!(hy[0].max_grade_pct > conv[0].max_grade_pct + 1.0);
 }
+
+/// FASTSim's 2016 Prius imported as a P2 hybrid: on UDDS and HWFET both modes close the
+/// balance and follow the cycle, the charge stays in the battery's window, the modes' charge-
+/// corrected fuel agrees within 5 %, and on UDDS it burns less than the same car without its
+/// hybrid system.
+#[test]
+fn the_imported_fastsim_prius_drives_as_a_hybrid_in_both_modes() {
+    let text = include_str!("../../../data/fastsim-source/2016_TOYOTA_Prius_Two.yaml");
+    let p = drivelab_io::fastsim::import_str(text, "2016_TOYOTA_Prius_Two.yaml", None)
+        .unwrap()
+        .params;
+    for cycle in ["udds", "hwfet"] {
+        let c = cycle_csv::load_cycle(cycle).unwrap();
+        let e = run_cycle(&p, &c, 1.0).unwrap().result;
+        let f = Simulation::new(&p, c.clone(), &RunConfig::default())
+            .unwrap()
+            .run();
+        for (r, lim) in [(&e, 1e-6), (&f, 1e-5)] {
+            let res = residual_pct(r);
+            assert!(res <= lim, "{cycle}: residual {res} %");
+            let soc = r.trace.column("Battery_Soc_pct").unwrap();
+            assert!(
+                soc.iter().all(|s| (25.0 - 1e-6..=95.0 + 1e-6).contains(s)),
+                "{cycle}"
+            );
+        }
+        assert!(f
+            .trace
+            .column("Vehicle_Speed_kmh")
+            .unwrap()
+            .iter()
+            .all(|v| v.is_finite()));
+        let (fe, ff) = (corrected_fuel(&e), corrected_fuel(&f));
+        let d = 100.0 * (fe - ff) / ff;
+        assert!(d.abs() <= 5.0, "{cycle}: {d:+.2} % ({fe} vs {ff} kg)");
+        if cycle == "udds" {
+            let conv = run_cycle(&p.without_hybrid(), &c, 1.0).unwrap().result;
+            let fc = delta(&conv, "Engine_FuelMass_kg");
+            assert!(fe < 0.9 * fc, "{fe} kg as a hybrid, {fc} kg without");
+        }
+    }
+}

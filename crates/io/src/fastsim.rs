@@ -20,7 +20,8 @@
 //! What FASTSim does not have is drivelab's choice, tagged `[dl]` in the file's header: a
 //! 6-speed gearbox and final drive, engine and gear inertias, idle speed, shift speeds,
 //! clutch, brakes, driver and ECU gains. FASTSim's power ramp (`pwr_ramp_lag_seconds`) is not
-//! carried over. Hybrids and electric vehicles are refused by name (not yet mapped).
+//! carried over. A hybrid (`HEV`) becomes a P2 hybrid ([`hybridise`] says how); electric
+//! vehicles and thermal models are refused by name (not yet mapped).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -76,13 +77,50 @@ struct FsChassis {
     wheel_radius_meters: Option<f64>,
 }
 
+/// A conventional (`Conv`) or hybrid (`HEV`) powertrain: a hybrid adds `em`, `res` and
+/// `pt_cntrl`.
 #[derive(Debug, Deserialize)]
-struct FsConv {
+struct FsPowertrain {
     fs: FsFuelStorage,
     fc: FsFuelConverter,
     transmission: FsTransmission,
     #[serde(default = "one")]
     alt_eff: f64,
+    em: Option<FsMachine>,
+    res: Option<FsStorage>,
+    #[serde(default)]
+    pt_cntrl: serde_yaml_ng::Value,
+}
+
+#[derive(Debug, Deserialize)]
+struct FsMachine {
+    eff_interp_achieved: FsInterp,
+    pwr_out_max_watts: f64,
+}
+
+#[derive(Debug, Deserialize)]
+struct FsStorage {
+    pwr_out_max_watts: f64,
+    energy_capacity_joules: f64,
+    eff_interp: serde_yaml_ng::Value,
+    min_soc: f64,
+    max_soc: f64,
+    state: Option<FsStorageState>,
+    #[serde(default)]
+    thrml: serde_yaml_ng::Value,
+}
+
+#[derive(Debug, Deserialize)]
+struct FsStorageState {
+    soc: f64,
+}
+
+/// FASTSim's `RGWDB` (RES greedy with dynamic buffers) controller, the parts that map.
+#[derive(Debug, Deserialize)]
+struct FsController {
+    fc_min_time_on_seconds: f64,
+    speed_fc_forced_on_meters_per_second: f64,
+    frac_pwr_demand_fc_forced_on: f64,
 }
 
 fn one() -> f64 {
@@ -97,6 +135,8 @@ struct FsFuelStorage {
 #[derive(Debug, Deserialize)]
 struct FsFuelConverter {
     pwr_out_max_watts: f64,
+    #[serde(default)]
+    thrml: serde_yaml_ng::Value,
     eff_interp_from_pwr_out: FsInterp,
     #[serde(default)]
     pwr_idle_fuel_watts: f64,
@@ -116,6 +156,270 @@ struct FsInterpData {
 #[derive(Debug, Deserialize)]
 struct FsTransmission {
     eff_interp: serde_yaml_ng::Value,
+}
+
+/// Gasoline's lower heating value, J/kg, where a FASTSim file gives none [dl].
+pub const GASOLINE_LHV_J_PER_KG: f64 = 43.2e6;
+/// An imported hybrid's machine: full torque up to this speed, then FASTSim's maximum power,
+/// rpm [dl].
+pub const MACHINE_CORNER_RPM: f64 = 2000.0;
+/// An imported hybrid's battery: cells of this flat open-circuit voltage, V [dl].
+pub const CELL_VOLTAGE_V: f64 = 3.7;
+/// An imported hybrid's pack voltage, V [dl] (a 200 V class hybrid pack).
+pub const PACK_VOLTAGE_V: f64 = 200.0;
+
+/// FASTSim's `None` (a YAML null or the string "None").
+fn is_none(v: &serde_yaml_ng::Value) -> bool {
+    v.is_null() || v.as_str() == Some("None")
+}
+
+/// An efficiency over output power as a fraction of the maximum, linear between points.
+struct EffCurve {
+    fractions: Vec<f64>,
+    effs: Vec<f64>,
+}
+
+impl EffCurve {
+    fn new(i: &FsInterp, field: &str) -> Result<Self, String> {
+        let fractions = i.data.grid.first().cloned().unwrap_or_default();
+        let effs = i.data.values.clone();
+        if fractions.len() < 2
+            || fractions.len() != effs.len()
+            || fractions.windows(2).any(|w| w[1] <= w[0])
+            || effs.iter().any(|e| !(*e > 0.0 && *e <= 1.0))
+        {
+            return Err(format!(
+                "{field}: expected increasing power fractions and as many efficiencies in (0, 1]"
+            ));
+        }
+        Ok(Self { fractions, effs })
+    }
+
+    fn at(&self, f: f64) -> f64 {
+        let (x, y) = (&self.fractions, &self.effs);
+        let f = f.clamp(x[0], x[x.len() - 1]);
+        let k = x.windows(2).position(|w| f <= w[1]).unwrap_or(x.len() - 2);
+        y[k] + (y[k + 1] - y[k]) * (f - x[k]) / (x[k + 1] - x[k])
+    }
+}
+
+/// A FASTSim hybrid (`HEV`): FASTSim adds the machine's power to the engine's ahead of its one
+/// transmission efficiency, which is drivelab's P2 machine on the gearbox input (join ratio 1),
+/// with the conventional import's gearbox and clutch. The conversions:
+/// * **machine** — FASTSim's maximum power from [`MACHINE_CORNER_RPM`], the same torque below,
+///   motoring and generating; its efficiency over power fraction as a loss map over speed ×
+///   torque, `P_loss = |P|·(1/η − 1)` motoring and `|P|·(1 − η)` generating (FASTSim applies
+///   η on the electric side both ways), zero at zero power as in FASTSim;
+/// * **battery** — `energy_capacity_joules` in cells of a flat [`CELL_VOLTAGE_V`] OCV, as many
+///   in series as make [`PACK_VOLTAGE_V`]; FASTSim's constant efficiency η as an internal
+///   resistance `R = (1 − η)·U²/P` that loses the same share at half the machine's power `P`;
+///   its SOC window, initial SOC and power limit;
+/// * **controller** — drivelab's rule-based, charge-sustaining strategy with FASTSim's
+///   `RGWDB` limits: electric below `speed_fc_forced_on`, engine on above
+///   `frac_pwr_demand_fc_forced_on` of the engine's power (as a share of the machine's
+///   torque), its minimum on-time; the SOC band ±10 %-points about the initial SOC [dl];
+/// * **auxiliaries** — electric, on the battery (FASTSim's `AuxOnResPriority`).
+fn hybridise(
+    p: &mut VehicleParams,
+    pt: &FsPowertrain,
+    at: &str,
+    notes: &mut Vec<String>,
+) -> Result<(), String> {
+    use drivelab_controls::hcu::{HybridParams, Strategy};
+    use drivelab_models::battery::{BatteryParams, BatteryWearParams, OcvCurveParams};
+    use drivelab_models::electric_machine::{
+        ElectricMachineParams, MachinePosition, MachineThermalParams, PowerLossMapParams,
+    };
+    let (em, res) = match (&pt.em, &pt.res) {
+        (Some(em), Some(res)) => (em, res),
+        _ => {
+            return Err(format!(
+                "{at}: expected em and res (a hybrid's machine and battery)"
+            ))
+        }
+    };
+    let ctl: FsController = pt
+        .pt_cntrl
+        .get("RGWDB")
+        .ok_or_else(|| format!("{at}.pt_cntrl: expected RGWDB (FASTSim's hybrid controller)"))
+        .and_then(|c| {
+            serde_yaml_ng::from_value(c.clone()).map_err(|e| format!("{at}.pt_cntrl.RGWDB: {e}"))
+        })?;
+    let positive = |field: &str, x: f64| -> Result<f64, String> {
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            Err(format!("{at}.{field} = {x}: expected a number > 0"))
+        }
+    };
+    let p_em = positive("em.pwr_out_max_watts", em.pwr_out_max_watts)?;
+    let capacity = positive("res.energy_capacity_joules", res.energy_capacity_joules)?;
+    let p_res = positive("res.pwr_out_max_watts", res.pwr_out_max_watts)?;
+    let eta_res = match res.eff_interp.get("Constant").and_then(|x| x.as_f64()) {
+        Some(e) if e > 0.0 && e <= 1.0 => e,
+        Some(e) => return Err(format!("{at}.res.eff_interp.Constant = {e}: expected an efficiency in (0, 1]")),
+        None => {
+            return Err(format!(
+                "{at}.res.eff_interp: expected Constant (FASTSim's efficiency over C-rate and temperature is not imported)"
+            ))
+        }
+    };
+    if !is_none(&res.thrml) {
+        return Err(format!("{at}.res.thrml: a thermal model: expected None"));
+    }
+    let (lo, hi) = (res.min_soc, res.max_soc);
+    if !(0.0 <= lo && lo < hi && hi <= 1.0) {
+        return Err(format!(
+            "{at}.res.min_soc = {lo}, max_soc = {hi}: expected 0 <= min_soc < max_soc <= 1"
+        ));
+    }
+    let soc0 = res.state.as_ref().map_or(0.5 * (lo + hi), |s| s.soc);
+    if !(lo..=hi).contains(&soc0) {
+        return Err(format!(
+            "{at}.res.state.soc = {soc0}: expected within min_soc {lo} .. max_soc {hi}"
+        ));
+    }
+    let eff = EffCurve::new(
+        &em.eff_interp_achieved,
+        &format!("{at}.em.eff_interp_achieved"),
+    )?;
+    let rpm = std::f64::consts::PI / 30.0;
+    let t_max = (p_em / (MACHINE_CORNER_RPM * rpm) * 10.0).floor() / 10.0;
+    let torque_at = |n: f64| t_max.min(p_em / (n.max(1.0) * rpm));
+    let mut curve_rpm = vec![0.0, MACHINE_CORNER_RPM];
+    let mut n = MACHINE_CORNER_RPM + 500.0;
+    while n < MAX_RPM + 500.0 {
+        curve_rpm.push(n);
+        n += 500.0;
+    }
+    let round1 = |x: f64| (x * 10.0).round() / 10.0;
+    let curve_nm: Vec<f64> = curve_rpm.iter().map(|&n| round1(torque_at(n))).collect();
+    let map_rpm: Vec<f64> = (0..=((MAX_RPM + 500.0) / 250.0) as usize)
+        .map(|k| k as f64 * 250.0)
+        .collect();
+    let map_nm: Vec<f64> = (-20..=20)
+        .map(|k| round1(t_max * f64::from(k) / 20.0))
+        .collect();
+    let loss: Vec<Vec<f64>> = map_rpm
+        .iter()
+        .map(|&n| {
+            map_nm
+                .iter()
+                .map(|&t| {
+                    let pw = (t * n * rpm).abs().min(p_em);
+                    let e = eff.at(pw / p_em);
+                    let l = if t >= 0.0 {
+                        pw * (1.0 / e - 1.0)
+                    } else {
+                        pw * (1.0 - e)
+                    };
+                    round1(l)
+                })
+                .collect()
+        })
+        .collect();
+    p.electric_machine = Some(ElectricMachineParams {
+        position: MachinePosition::P2,
+        join_ratio: 1.0,
+        join_inertia_kgm2: 0.0,
+        inertia_kgm2: 0.03,
+        time_constant_s: 0.02,
+        max_torque: SpeedTorqueCurve {
+            speed_rpm: curve_rpm,
+            torque_nm: curve_nm,
+        },
+        max_generating_torque: None,
+        loss_map: PowerLossMapParams {
+            speed_rpm: map_rpm,
+            torque_nm: map_nm,
+            loss_w: loss,
+        },
+        thermal: MachineThermalParams {
+            rth_rotor_stator_k_per_w: 0.001,
+            rth_stator_coolant_k_per_w: 0.001,
+            time_constant_s: 900.0,
+            coolant_temp_k: 338.0,
+            initial_temp_k: 338.0,
+            derate_start_k: 423.0,
+            derate_end_k: 453.0,
+        },
+        speed_kp_nm_per_radps: 2.0,
+        speed_ki_nm_per_rad: 20.0,
+    });
+    let cells = (PACK_VOLTAGE_V / CELL_VOLTAGE_V).round() as u32;
+    let u = f64::from(cells) * CELL_VOLTAGE_V;
+    let ah = capacity / (u * 3600.0);
+    let r_pack = (1.0 - eta_res) * u * u / (0.5 * p_em);
+    p.battery = Some(BatteryParams {
+        cells_series: cells,
+        strings_parallel: 1,
+        cell_capacity_ah: ah,
+        coulombic_efficiency: 1.0,
+        self_discharge_a: 0.0,
+        cell_max_power_w: p_res / f64::from(cells),
+        initial_soc_pct: 100.0 * soc0,
+        soc_min_pct: 100.0 * lo,
+        soc_max_pct: 100.0 * hi,
+        ocv: OcvCurveParams {
+            dod: vec![0.0, 1.0],
+            cell_voltage_v: vec![CELL_VOLTAGE_V; 2],
+        },
+        cell_resistance_ohm: Some(r_pack / f64::from(cells)),
+        resistance_map: None,
+        wear: BatteryWearParams::default(),
+    });
+    let p_fc = pt.fc.pwr_out_max_watts;
+    let share = (ctl.frac_pwr_demand_fc_forced_on * p_fc / p_em).clamp(0.05, 1.0);
+    let target = 100.0 * soc0;
+    let v_ev = ctl.speed_fc_forced_on_meters_per_second * 3.6;
+    p.hybrid = Some(HybridParams {
+        strategy: Strategy::RuleBased,
+        rate_hz: 100.0,
+        soc_target_pct: target,
+        soc_low_pct: (target - 10.0).max(100.0 * lo + 1.0),
+        soc_high_pct: (target + 10.0).min(100.0 * hi - 1.0),
+        ev_max_speed_kmh: v_ev,
+        ev_min_soc_pct: (target - 5.0).max(100.0 * lo + 1.0),
+        ev_max_torque_share: share,
+        engine_min_on_s: ctl.fc_min_time_on_seconds.max(0.0),
+        assist_load: 0.9,
+        charge_power_w_per_pct: 0.05 * p_em,
+        max_charge_power_w: 0.5 * p_em,
+        regen_min_speed_kmh: 3.0,
+        sync_tolerance_rpm: 60.0,
+        clutch_close_time_s: 0.2,
+        ecms_equivalence: 2.6,
+        ecms_soc_gain: 2.0,
+    });
+    // A clutch that opens needs an engine that slows by itself to synchronise: FASTSim's
+    // frictionless converter would hold its speed with the clutch open.
+    p.engine.friction = SpeedTorqueCurve {
+        speed_rpm: vec![0.0, MAX_RPM],
+        torque_nm: vec![10.0, 25.0],
+    };
+    // The ECU's limit is indicated torque: full load plus the friction.
+    p.ecu.max_torque_nm += 25.0;
+    for row in p.ecu.pedal_map.torque_nm.iter_mut().skip(1) {
+        row.iter_mut().for_each(|t| *t += 25.0);
+    }
+    let aux = p.auxiliaries.power_w;
+    p.auxiliaries.power_w = 0.0;
+    p.auxiliaries.electric_power_w = aux;
+    p.description = format!(
+        "{}, {:.0} kW P2 machine, {:.2} kWh battery",
+        p.description,
+        p_em / 1e3,
+        capacity / 3.6e6
+    );
+    notes.extend([
+        "hybrid: FASTSim adds machine and engine power ahead of one transmission efficiency: a P2 machine on the gearbox input, join ratio 1".into(),
+        format!("machine: {:.0} kW from {MACHINE_CORNER_RPM} rpm, {t_max} N m below [dl corner]; FASTSim's efficiency over power fraction ({} points) as a loss map, |P|(1/eta - 1) motoring, |P|(1 - eta) generating; rotor 0.03 kg m2, no derating [dl]", p_em / 1e3, eff.fractions.len()),
+        format!("battery: {:.3} kWh as {cells} cells of {CELL_VOLTAGE_V} V (flat OCV) x {ah:.3} Ah [dl voltage]; FASTSim's constant efficiency {eta_res} as {r_pack:.4} ohm, the same loss at half the machine's power; SOC {:.0} % in {:.0}..{:.0} %, {:.0} kW", capacity / 3.6e6, 100.0 * soc0, 100.0 * lo, 100.0 * hi, p_res / 1e3),
+        format!("controller: drivelab's rule-based charge sustaining with FASTSim's RGWDB limits: electric below {v_ev:.1} km/h and up to {share:.3} of the machine's torque ({} of the engine's power), engine on at least {} s; SOC band +-10 %-points about {target:.0} % [dl]", ctl.frac_pwr_demand_fc_forced_on, ctl.fc_min_time_on_seconds),
+        format!("auxiliaries: {aux} W electric, on the battery (FASTSim's AuxOnResPriority)"),
+        "engine friction 10 N m at rest to 25 N m at 6200 rpm, motored only (the fuel map is of net torque) [dl: a 1.8 l spark-ignition engine's; with the clutch open the engine must slow by itself to synchronise]".into(),
+    ]);
+    Ok(())
 }
 
 /// An imported vehicle and what the import did.
@@ -140,13 +444,19 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
         .iter()
         .next()
         .ok_or_else(|| bad("pt_type: expected one powertrain (Conv, HEV or BEV)".into()))?;
-    if kind != "Conv" {
+    if kind != "Conv" && kind != "HEV" {
         return Err(bad(format!(
-            "pt_type: {kind}: expected Conv (a conventional vehicle; FASTSim's hybrids and electric vehicles are not imported yet)"
+            "pt_type: {kind}: expected Conv or HEV (a conventional vehicle or a hybrid; FASTSim's electric vehicles are not imported yet)"
         )));
     }
-    let conv: FsConv =
-        serde_yaml_ng::from_value(pt.clone()).map_err(|e| bad(format!("pt_type.Conv: {e}")))?;
+    let at = format!("pt_type.{kind}");
+    let conv: FsPowertrain =
+        serde_yaml_ng::from_value(pt.clone()).map_err(|e| bad(format!("{at}: {e}")))?;
+    if !is_none(&conv.fc.thrml) {
+        return Err(bad(format!(
+            "{at}.fc.thrml: a thermal model: expected None (FASTSim's temperature-dependent efficiencies are not imported)"
+        )));
+    }
     let positive = |field: &str, x: f64| -> Result<f64, IoError> {
         if x.is_finite() && x > 0.0 {
             Ok(x)
@@ -169,50 +479,37 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
         c.wheel_radius_meters.unwrap_or(f64::NAN),
     )?;
     let p_max = positive(
-        "pt_type.Conv.fc.pwr_out_max_watts",
+        &format!("{at}.fc.pwr_out_max_watts"),
         conv.fc.pwr_out_max_watts,
     )?;
+    // FASTSim needs no heating value (it counts fuel energy); a file without one is gasoline.
     let lhv = positive(
-        "pt_type.Conv.fs.specific_energy_joules_per_kilogram",
+        &format!("{at}.fs.specific_energy_joules_per_kilogram"),
         conv.fs
             .specific_energy_joules_per_kilogram
-            .unwrap_or(f64::NAN),
+            .unwrap_or(GASOLINE_LHV_J_PER_KG),
     )?;
-    let alt = positive("pt_type.Conv.alt_eff", conv.alt_eff)?;
+    let alt = positive(&format!("{at}.alt_eff"), conv.alt_eff)?;
     let eta_trans = match &conv.transmission.eff_interp {
         serde_yaml_ng::Value::Number(n) => n.as_f64().unwrap_or(f64::NAN),
         _ => {
             return Err(bad(
-                "pt_type.Conv.transmission.eff_interp: expected a constant efficiency (a curve is not imported yet)".into(),
+                format!("{at}.transmission.eff_interp: expected a constant efficiency (a curve is not imported yet)"),
             ))
         }
     };
     if !(eta_trans > 0.0 && eta_trans <= 1.0) {
         return Err(bad(format!(
-            "pt_type.Conv.transmission.eff_interp = {eta_trans}: expected an efficiency in (0, 1]"
+            "{at}.transmission.eff_interp = {eta_trans}: expected an efficiency in (0, 1]"
         )));
     }
-    let grid = &conv.fc.eff_interp_from_pwr_out.data;
-    let fractions = grid.grid.first().cloned().unwrap_or_default();
-    let effs = grid.values.clone();
-    if fractions.len() < 2
-        || fractions.len() != effs.len()
-        || fractions.windows(2).any(|w| w[1] <= w[0])
-        || effs.iter().any(|e| !(*e > 0.0 && *e <= 1.0))
-    {
-        return Err(bad(
-            "pt_type.Conv.fc.eff_interp_from_pwr_out: expected increasing power fractions and as many efficiencies in (0, 1]".into(),
-        ));
-    }
-    let eff_at = |f: f64| -> f64 {
-        let f = f.clamp(fractions[0], *fractions.last().unwrap_or(&1.0));
-        let k = fractions
-            .windows(2)
-            .position(|w| f <= w[1])
-            .unwrap_or(fractions.len() - 2);
-        let (x0, x1) = (fractions[k], fractions[k + 1]);
-        effs[k] + (effs[k + 1] - effs[k]) * (f - x0) / (x1 - x0)
-    };
+    let fc_eff = EffCurve::new(
+        &conv.fc.eff_interp_from_pwr_out,
+        &format!("{at}.fc.eff_interp_from_pwr_out"),
+    )
+    .map_err(bad)?;
+    let fractions = &fc_eff.fractions;
+    let eff_at = |f: f64| fc_eff.at(f);
     let rpm = std::f64::consts::PI / 30.0;
     let t_cap = (p_max / (CORNER_RPM * rpm) * 10.0).floor() / 10.0;
     let full_load_at = |n: f64| -> f64 {
@@ -274,7 +571,7 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
     let brake_nm = (g * mass * radius).round();
     let engine_j = 0.15;
     let idle_gains = EcuParams::idle_gains_for_inertia(engine_j);
-    let notes = vec![
+    let mut notes = vec![
         format!(
             "fuel map: FASTSim's efficiency over power fraction ({} points, {:.0} kW max) as fuel flow over speed x torque, {SPEED_STEP_RPM} rpm x {TORQUE_STEP_NM} N m grid; lower heating value {:.2} MJ/kg; idle fuel power {idle_fuel} W added everywhere",
             fractions.len(),
@@ -300,7 +597,7 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
             "[dl] idle {IDLE_RPM} rpm, shift speeds 2200/1100 rpm (4500/2500 at full load), brakes {brake_nm} N m (1 g), gasoline density 0.745 kg/l and 3.17 kg CO2/kg"
         ),
     ];
-    let params = VehicleParams {
+    let mut params = VehicleParams {
         name: name
             .map(str::to_string)
             .unwrap_or_else(|| crate::vecto::import::slug(&v.name)),
@@ -432,6 +729,9 @@ pub fn import_str(text: &str, source: &str, name: Option<&str>) -> Result<Import
         automatic_tcu: None,
         topology: Default::default(),
     };
+    if kind == "HEV" {
+        hybridise(&mut params, &conv, &at, &mut notes).map_err(bad)?;
+    }
     params
         .validate()
         .map_err(|e| bad(format!("the imported vehicle is not valid: {e}")))?;
@@ -456,6 +756,67 @@ mod tests {
     use super::*;
 
     const FUSION: &str = include_str!("../../../data/fastsim-source/2012_Ford_Fusion.yaml");
+    const PRIUS: &str = include_str!("../../../data/fastsim-source/2016_TOYOTA_Prius_Two.yaml");
+
+    /// The Prius: a P2 machine with FASTSim's power and efficiency, a battery with its
+    /// capacity, window and efficiency, the controller's limits; the file round-trips.
+    #[test]
+    fn the_prius_imports_as_a_p2_hybrid_with_fastsims_numbers() {
+        let imp = import_str(PRIUS, "prius.yaml", None).unwrap();
+        let p = &imp.params;
+        let m = p.electric_machine.as_ref().unwrap();
+        assert_eq!(m.join_ratio, 1.0);
+        let rpm = std::f64::consts::PI / 30.0;
+        // 53 kW above the corner, the same torque below.
+        let c = &m.max_torque;
+        for (n, t) in c.speed_rpm.iter().zip(&c.torque_nm) {
+            let pw = t * n * rpm;
+            assert!(
+                *n < MACHINE_CORNER_RPM || (pw - 53_000.0).abs() < 60.0,
+                "{n}: {pw}"
+            );
+        }
+        // The loss map at a grid point: 3000 rpm, the top torque's half (motoring and
+        // generating) against FASTSim's efficiency at that power fraction.
+        let l = &m.loss_map;
+        let i = l.speed_rpm.iter().position(|&n| n == 3000.0).unwrap();
+        let k = l.torque_nm.len() / 2;
+        let (tm, tg) = (l.torque_nm[k + 10], l.torque_nm[k - 10]);
+        assert_eq!(tm, -tg);
+        let pw = tm * 3000.0 * rpm;
+        let f = pw / 53_000.0;
+        let xs = [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0];
+        let ys = [
+            0.85, 0.85, 0.87, 0.89, 0.9, 0.91, 0.93, 0.94, 0.94, 0.93, 0.92,
+        ];
+        let j = xs.windows(2).position(|w| f <= w[1]).unwrap();
+        let eta = ys[j] + (ys[j + 1] - ys[j]) * (f - xs[j]) / (xs[j + 1] - xs[j]);
+        assert!((l.loss_w[i][k + 10] - pw * (1.0 / eta - 1.0)).abs() < 0.1);
+        assert!((l.loss_w[i][k - 10] - pw * (1.0 - eta)).abs() < 0.1);
+        assert_eq!(l.loss_w[i][k], 0.0);
+        let b = p.battery.as_ref().unwrap();
+        let kwh = f64::from(b.cells_series) * CELL_VOLTAGE_V * b.cell_capacity_ah / 1e3;
+        assert!((kwh - 0.75).abs() < 1e-9, "{kwh}");
+        assert_eq!(
+            (b.soc_min_pct, b.soc_max_pct, b.initial_soc_pct),
+            (25.0, 95.0, 50.0)
+        );
+        // The resistance loses FASTSim's share at half the machine's power.
+        let u = f64::from(b.cells_series) * CELL_VOLTAGE_V;
+        let r = b.cell_resistance_ohm.unwrap() * f64::from(b.cells_series);
+        assert!((r * 26_500.0 / (u * u) - (1.0 - 0.9848857801796105)).abs() < 1e-9);
+        let h = p.hybrid.as_ref().unwrap();
+        assert!((h.ev_max_torque_share - 0.5645161290322581 * 71.0 / 53.0).abs() < 1e-9);
+        assert!((h.ev_max_speed_kmh - 37.9984 * 3.6).abs() < 1e-9);
+        assert_eq!(h.engine_min_on_s, 5.0);
+        assert_eq!(
+            (p.auxiliaries.power_w, p.auxiliaries.electric_power_w),
+            (0.0, 1050.0)
+        );
+        let text = imp.to_toml("prius.yaml").unwrap();
+        let back = crate::vehicle_file::parse_vehicle(&text, "prius.toml").unwrap();
+        assert_eq!(&back, p);
+    }
 
     #[test]
     fn the_fusion_imports_with_fastsims_numbers() {
@@ -502,11 +863,18 @@ mod tests {
     }
 
     #[test]
-    fn what_is_not_a_conventional_fastsim_vehicle_is_refused_by_name() {
-        let hev = FUSION.replacen("  Conv:", "  HEV:", 1);
-        let e = import_str(&hev, "hev.yaml", None).unwrap_err().to_string();
+    fn what_is_not_a_conventional_or_hybrid_fastsim_vehicle_is_refused_by_name() {
+        let bev = FUSION.replacen("  Conv:", "  BEV:", 1);
+        let e = import_str(&bev, "bev.yaml", None).unwrap_err().to_string();
         assert!(
-            e.contains("hev.yaml") && e.contains("pt_type: HEV") && e.contains("Conv"),
+            e.contains("bev.yaml") && e.contains("pt_type: BEV") && e.contains("Conv or HEV"),
+            "{e}"
+        );
+        // A hybrid's battery efficiency over C-rate and temperature is not imported.
+        let hot = PRIUS.replacen("Constant: 0.98", "CRateTemperature: 0.98", 1);
+        let e = import_str(&hot, "hot.yaml", None).unwrap_err().to_string();
+        assert!(
+            e.contains("pt_type.HEV.res.eff_interp") && e.contains("Constant"),
             "{e}"
         );
         let no_mass = FUSION.replace("mass_kilograms: 1644.2724500334996", "mass_kilograms: ~");

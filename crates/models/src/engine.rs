@@ -36,7 +36,12 @@
 //! # Start, stop, stall
 //! With ignition on and the engine stopped, the starter applies `T_starter` until the engine
 //! passes `start_speed_rpm`, then it fires. Ignition off or a speed below `stall_speed_rpm`
-//! stops it (fuel off, only friction remains).
+//! stops it (fuel off, only friction remains). A stopped engine's friction opposes its motion
+//! and fades to zero within 1 rad/s of rest, so it comes to rest rather than turning
+//! backwards on a friction curve that does not pass through 0 at 0 rpm.
+
+/// Speed band about standstill in which a stopped engine's friction fades to zero, rad/s.
+const STOP_BAND: f64 = 1.0;
 
 use drivelab_core::component::{Component, Role, ShaftId, TorqueId};
 use drivelab_core::lag::{lag_gain, CachedLagGain};
@@ -403,7 +408,11 @@ impl Engine {
             } else {
                 0.0
             };
-            let mut out = EngineOut::new(starter - fr, 0.0, 0.0, tmax, fr);
+            // A stopped engine's friction opposes its motion and holds it at rest: it fades
+            // to zero within `STOP_BAND` rad/s of standstill (and turns with the speed's sign),
+            // so a curve with friction at 0 rpm does not turn the engine backwards.
+            let fr = fr * (w / STOP_BAND).clamp(-1.0, 1.0);
+            let mut out = EngineOut::new(starter - fr, 0.0, 0.0, tmax, fr.abs());
             out.starter = NewtonMeters(starter);
             return out;
         }
@@ -824,6 +833,36 @@ pub(crate) mod tests {
         assert!(out.torque.0 > 250.0, "starter cranks");
         e.step(&cmd, RadPerSec::from_rpm(450.0), Seconds(1e-3));
         assert!(e.state.running);
+    }
+
+    /// A stopped engine on a friction curve that is 40 N·m at 0 rpm: the friction opposes the
+    /// motion either way and vanishes at rest, so the engine comes to rest and stays there.
+    #[test]
+    fn a_stopped_engine_comes_to_rest_and_does_not_turn_backwards() {
+        let mut p = test_engine();
+        p.friction = SpeedTorqueCurve {
+            speed_rpm: vec![0.0, 3000.0],
+            torque_nm: vec![40.0, 40.0],
+        };
+        let mut e = p.build().unwrap();
+        let off = EngineCmd {
+            torque: NewtonMeters(0.0),
+            ignition: false,
+            exhaust_brake: false,
+        };
+        let h = Seconds(1e-3);
+        assert_eq!(e.step(&off, RadPerSec(0.0), h).torque.0, 0.0);
+        assert!((e.step(&off, RadPerSec(0.5), h).torque.0 + 20.0).abs() < 1e-9);
+        assert!((e.step(&off, RadPerSec(-0.5), h).torque.0 - 20.0).abs() < 1e-9);
+        assert_eq!(e.step(&off, RadPerSec(50.0), h).torque.0, -40.0);
+        // Spinning down on its own inertia: it stops at rest, never below.
+        let j = p.inertia_kgm2;
+        let mut w = 30.0;
+        for _ in 0..20_000 {
+            w += e.step(&off, RadPerSec(w), h).torque.0 / j * h.0;
+            assert!(w > -1e-9, "{w}");
+        }
+        assert!(w.abs() < 1e-3, "{w}");
     }
 
     #[test]
