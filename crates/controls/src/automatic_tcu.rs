@@ -548,24 +548,20 @@ impl AutomaticTcu {
         torque: f64,
         kick: Kick,
     ) -> usize {
-        let idle_like = v_kmh < 2.0;
-        if idle_like && g != 1 {
-            return 1;
-        }
-        let max = self.p.kickdown_max_rpm * RPM_TO_RADPS;
-        match kick {
-            Kick::Pressed if g > 1 => {
-                if let Some(h) = (1..g).find(|&h| w_out * self.ratios[h - 1] <= max) {
-                    return h;
+        // Near a stop the steady-state rule takes 1st before any kick-down.
+        if !(v_kmh < 2.0 && g != 1) {
+            let max = self.p.kickdown_max_rpm * RPM_TO_RADPS;
+            match kick {
+                Kick::Pressed if g > 1 => {
+                    if let Some(h) = (1..g).find(|&h| w_out * self.ratios[h - 1] <= max) {
+                        return h;
+                    }
                 }
+                Kick::Held if w_in < max => return g,
+                _ => {}
             }
-            Kick::Held if w_in < max => return g,
-            _ => {}
         }
-        if self.since_shift < self.p.min_time_between_shifts_s {
-            return g;
-        }
-        self.rule_gear(g, v_kmh, pedal, w_in, w_out, torque)
+        self.steady_state_gear(g, v_kmh, pedal, w_in, w_out, torque, self.since_shift)
     }
 
     /// Whether the lock-up clutch is closed in gear `g` with the turbine at `w_in` rad/s,
