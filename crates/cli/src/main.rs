@@ -9,6 +9,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 mod compare;
 mod export;
 mod fmu;
+mod handling;
 mod hils;
 mod realtime;
 mod serve;
@@ -66,6 +67,15 @@ enum Command {
   drivelab fmu --vehicle city-bus --cycle manhattan_bus -o bus.fmu
   fmpy simulate bus.fmu --output-interval 0.1 --output-variables Vehicle_Speed_kmh")]
     Fmu(fmu::FmuArgs),
+    /// Drive a car on the 14-DOF model (four Magic Formula tyres, suspension, steering)
+    /// through a steering manoeuvre: ISO 7401 step steer, sine steer, FMVSS 126 sine with
+    /// dwell, ISO 4138 steady circle; metrics, energy audit, linear single-track reference.
+    #[command(after_help = "Examples:
+  drivelab handling                                   # compact-car, step steer 33° at 90 km/h
+  drivelab handling --car compact-car --car compact-car-hybrid   # seed 000: base vs modified
+  drivelab handling --manoeuvre sine-with-dwell --steer-deg 150
+  drivelab handling --manoeuvre steady-circle --speed-kmh 100 --mu 0.6")]
+    Handling(handling::HandlingArgs),
     /// The web UI on 127.0.0.1: vehicles, scenarios, runs with live plots, results and
     /// comparisons, over a JSON API (/api/openapi.json); shares the workspace's run catalog.
     #[command(
@@ -284,6 +294,7 @@ fn main() -> ExitCode {
         Command::Hils(a) => hils::hils(&a),
         Command::Realtime(a) => realtime::realtime(&a),
         Command::Fmu(a) => fmu::fmu(&a),
+        Command::Handling(a) => handling::handling(&a),
         Command::Serve(a) => serve::serve(&a),
         Command::Verify {
             reference,

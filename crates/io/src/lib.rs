@@ -8,6 +8,7 @@
 //! are written to a temporary file in the target folder and renamed into place, so a reader
 //! never sees a half-written result.
 
+pub mod car_file;
 pub mod catalog;
 pub mod cycle_csv;
 pub mod embedded;

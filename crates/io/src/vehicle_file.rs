@@ -53,7 +53,7 @@ pub fn load_vehicle(name_or_path: &str) -> Result<VehicleParams, IoError> {
     parse_vehicle(&text, &path.display().to_string())
 }
 
-fn describe_toml_error(e: &toml::de::Error) -> String {
+pub(crate) fn describe_toml_error(e: &toml::de::Error) -> String {
     let mut msg = e.message().to_string();
     // A wrong unit shows up as an unknown key: name the key with drivelab's unit.
     if let Some(rest) = msg.strip_prefix("unknown field `") {

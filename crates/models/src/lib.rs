@@ -28,4 +28,5 @@ pub mod loss_map;
 pub mod params;
 pub mod retarder;
 pub mod torque_converter;
+pub mod tyre;
 pub mod wheel;
