@@ -97,6 +97,9 @@ impl Inputs {
 
     /// Sets the steering-wheel angle [rad] and the road-wheel angles that follow from it.
     pub fn steer(&mut self, car: &Car, steering_wheel: f64) {
+        if steering_wheel == self.steering_wheel && self.sin_cos[0] != (0.0, 0.0) {
+            return;
+        }
         self.steering_wheel = steering_wheel;
         self.delta = wheel_angles(car, steering_wheel);
         self.sin_cos = self.delta.map(f64::sin_cos);
@@ -179,7 +182,11 @@ pub fn stored_energy(car: &Car, s: &State) -> f64 {
 
 #[inline]
 fn deflections(car: &Car, s: &State) -> [f64; 4] {
-    std::array::from_fn(|i| s[ZS] - car.xs[i] * s[THETA] + car.ys[i] * s[PHI] - s[ZU + i])
+    let mut d = [0.0; 4];
+    for i in 0..4 {
+        d[i] = s[ZS] - car.xs[i] * s[THETA] + car.ys[i] * s[PHI] - s[ZU + i];
+    }
+    d
 }
 
 /// The state's time derivative at inputs `inp`; `out` receives forces and accelerations.
@@ -241,41 +248,54 @@ pub fn derivative(car: &Car, s: &State, inp: &Inputs, out: &mut Outputs) -> Stat
     d[E_DRIVELINE] = car.shaft_c * (w_e - w_t).powi(2) + t_shaft * w_t
         - (drive[0] * s[OMEGA] + drive[1] * s[OMEGA + 1]);
 
+    // Tyre loads and the wheel-centre velocities in each wheel's frame.
+    let mut fz = [0.0; 4];
+    let mut vx = [0.0; 4];
+    let mut vy = [0.0; 4];
+    let mut vxw = [0.0; 4];
+    let mut vyw = [0.0; 4];
     for i in 0..4 {
-        // Tyre load.
-        let fz = (car.static_load[i] - car.kt * s[ZU + i] - car.ct * s[ZU_DOT + i]).max(0.0);
-        if fz > 0.0 {
+        fz[i] = (car.static_load[i] - car.kt * s[ZU + i] - car.ct * s[ZU_DOT + i]).max(0.0);
+        vx[i] = u - r * car.y[i];
+        vy[i] = v + r * car.x[i];
+        let (sd, cd) = inp.sin_cos[i];
+        vxw[i] = vx[i] * cd + vy[i] * sd;
+        vyw[i] = -vx[i] * sd + vy[i] * cd;
+    }
+    let mut kappa = [0.0; 4];
+    let mut tan_a = [0.0; 4];
+    kappa.copy_from_slice(&s[KAPPA..KAPPA + 4]);
+    tan_a.copy_from_slice(&s[TAN_ALPHA..TAN_ALPHA + 4]);
+    let (tfx, tfy, tmz) = car.tyre.forces4(&kappa, &tan_a, &fz, inp.mu);
+    let (inv_sx, inv_sy) = (1.0 / car.tyre.relax_x, 1.0 / car.tyre.relax_y);
+    let inv_iw = 1.0 / car.wheel_inertia;
+    for i in 0..4 {
+        if fz[i] > 0.0 {
             d[E_DAMPER] += car.ct * s[ZU_DOT + i] * s[ZU_DOT + i];
         }
-        // Wheel-centre velocity in the yaw frame, then in the wheel's frame.
-        let vx = u - r * car.y[i];
-        let vy = v + r * car.x[i];
         let (sd, cd) = inp.sin_cos[i];
-        let vxw = vx * cd + vy * sd;
-        let vyw = -vx * sd + vy * cd;
-        let f = car.tyre.forces(s[KAPPA + i], s[TAN_ALPHA + i], fz, inp.mu);
         let w = s[OMEGA + i];
-        let vabs = vxw.abs().max(drivelab_models::tyre::V_MIN_MPS);
-        d[KAPPA + i] = (w * car.radius - vxw - vabs * s[KAPPA + i]) / car.tyre.relax_x;
-        d[TAN_ALPHA + i] = (-vyw - vabs * s[TAN_ALPHA + i]) / car.tyre.relax_y;
-        let fxy = f.fx * cd - f.fy * sd;
-        let fyy = f.fx * sd + f.fy * cd;
+        let vabs = vxw[i].abs().max(drivelab_models::tyre::V_MIN_MPS);
+        d[KAPPA + i] = (w * car.radius - vxw[i] - vabs * kappa[i]) * inv_sx;
+        d[TAN_ALPHA + i] = (-vyw[i] - vabs * tan_a[i]) * inv_sy;
+        let fxy = tfx[i] * cd - tfy[i] * sd;
+        let fyy = tfx[i] * sd + tfy[i] * cd;
         sum_fx += fxy;
         sum_fy += fyy;
-        mz += car.x[i] * fyy - car.y[i] * fxy + f.mz;
-        p_tyre_to_body += fxy * vx + fyy * vy + f.mz * r;
-        let t_rr = car.tyre.rolling_force(fz) * car.radius * smooth_sign(w, 0.5);
-        d[OMEGA + i] = (drive[i] - f.fx * car.radius - t_rr) / car.wheel_inertia;
+        mz += car.x[i] * fyy - car.y[i] * fxy + tmz[i];
+        p_tyre_to_body += fxy * vx[i] + fyy * vy[i] + tmz[i] * r;
+        let t_rr = car.tyre.rolling_force(fz[i]) * car.radius * smooth_sign(w, 0.5);
+        d[OMEGA + i] = (drive[i] - tfx[i] * car.radius - t_rr) * inv_iw;
         d[E_ROLLING] += t_rr * w;
-        d[E_TYRE] += f.fx * car.radius * w;
+        d[E_TYRE] += tfx[i] * car.radius * w;
         // Unsprung heave (gravity and preloads cancel against the static loads).
         d[ZU + i] = s[ZU_DOT + i];
         d[ZU_DOT + i] =
-            ((fz - car.static_load[i]) - (fs[i] - car.spring_preload[i])) / car.unsprung[i];
-        out.fz[i] = fz;
-        out.fx[i] = f.fx;
-        out.fy[i] = f.fy;
+            ((fz[i] - car.static_load[i]) - (fs[i] - car.spring_preload[i])) / car.unsprung[i];
     }
+    out.fz = fz;
+    out.fx = tfx;
+    out.fy = tfy;
     d[E_TYRE] -= p_tyre_to_body;
     out.delta = delta;
     out.engine_torque = t_e;

@@ -321,7 +321,11 @@ pub fn run(car: &Car, m: &Manoeuvre, opt: &RunOptions) -> Result<RunResult, Stri
 
 #[inline]
 fn add(s: &State, k: &State, h: f64) -> State {
-    std::array::from_fn(|i| s[i] + h * k[i])
+    let mut o = *s;
+    for i in 0..N {
+        o[i] += h * k[i];
+    }
+    o
 }
 
 fn row(car: &Car, t: f64, s: &State, inp: &Inputs, o: &Outputs) -> [f64; NCOL] {

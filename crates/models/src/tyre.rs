@@ -140,6 +140,7 @@ impl TyreParams {
             beta: self.rolling_load_exponent,
             fz_nom: self.nominal_load_n,
             grid: Vec::new(),
+            avx2: has_avx2(),
         };
         for (name, arr) in [
             ("lateral_a", &self.lateral_a),
@@ -277,6 +278,8 @@ pub struct Tyre {
     /// Load-dependent coefficients at μ = 1 on a grid of `GRID_STEP_N`: per node
     /// [D, B, E, peak slip] longitudinal, lateral, aligning.
     grid: Vec<[f64; 12]>,
+    /// The CPU has AVX2 and FMA (checked once, at build): `forces4` uses them.
+    avx2: bool,
 }
 
 /// Spacing of the coefficient grid, N (nodes at whole multiples; exact there).
@@ -403,6 +406,107 @@ impl Tyre {
         }
     }
 
+    /// `forces` for four wheels at once: the same numbers, computed lane by lane so that the
+    /// four independent atan/sin chains overlap (or vectorise) instead of running in series.
+    /// Returns (F_x, F_y, M_z) per wheel.
+    #[inline]
+    pub fn forces4(
+        &self,
+        kappa: &[f64; 4],
+        tan_alpha: &[f64; 4],
+        fz: &[f64; 4],
+        mu: f64,
+    ) -> ([f64; 4], [f64; 4], [f64; 4]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2 and FMA.
+            return unsafe { self.forces4_avx2(kappa, tan_alpha, fz, mu) };
+        }
+        self.forces4_lanes(kappa, tan_alpha, fz, mu)
+    }
+
+    /// `forces4_lanes` compiled for AVX2 + FMA: the four lanes in one register.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn forces4_avx2(
+        &self,
+        kappa: &[f64; 4],
+        tan_alpha: &[f64; 4],
+        fz: &[f64; 4],
+        mu: f64,
+    ) -> ([f64; 4], [f64; 4], [f64; 4]) {
+        self.forces4_lanes(kappa, tan_alpha, fz, mu)
+    }
+
+    #[inline(always)]
+    fn forces4_lanes(
+        &self,
+        kappa: &[f64; 4],
+        tan_alpha: &[f64; 4],
+        fz: &[f64; 4],
+        mu: f64,
+    ) -> ([f64; 4], [f64; 4], [f64; 4]) {
+        // Per-lane coefficients from the load grid: [D, B, E] per curve, then the peak slips.
+        let mut co = [[0.0f64; 4]; 11];
+        let inv_mu = 1.0 / mu;
+        for l in 0..4 {
+            let f = fz[l].max(0.0);
+            let x = f / GRID_STEP_N;
+            let k = x as usize;
+            let mut row = [0.0f64; 12];
+            if k + 1 < self.grid.len() {
+                let w = x - k as f64;
+                let (g0, g1) = (&self.grid[k], &self.grid[k + 1]);
+                for i in 0..12 {
+                    row[i] = g0[i] + w * (g1[i] - g0[i]);
+                }
+            } else {
+                let c = [
+                    self.longitudinal(f, 1.0),
+                    self.lateral(f, 1.0),
+                    self.aligning(f, 1.0),
+                ];
+                for (j, c) in c.iter().enumerate() {
+                    row[4 * j..4 * j + 4].copy_from_slice(&[c.d, c.b, c.e, c.peak_slip_fast()]);
+                }
+            }
+            let on_mu = if fz[l] > 0.0 { mu } else { 0.0 };
+            for j in 0..3 {
+                co[3 * j][l] = row[4 * j] * on_mu;
+                co[3 * j + 1][l] = row[4 * j + 1] * inv_mu;
+                co[3 * j + 2][l] = row[4 * j + 2];
+            }
+            co[9][l] = (row[3] * mu).max(1e-6);
+            co[10][l] = (row[7] * mu).max(1e-6);
+        }
+        let alpha = atan4(tan_alpha);
+        let mut xl = [0.0; 4];
+        let mut xa = [0.0; 4];
+        let mut cx = [0.0; 4];
+        let mut cy = [0.0; 4];
+        for l in 0..4 {
+            let sx = kappa[l] / co[9][l];
+            let sy = alpha[l] / co[10][l];
+            let n = (sx * sx + sy * sy).sqrt();
+            let inv = if n > 1e-12 { 1.0 / n } else { 0.0 };
+            cx[l] = sx * inv;
+            cy[l] = sy * inv;
+            xl[l] = n * co[9][l] * 100.0;
+            xa[l] = n * co[10][l] * DEG_PER_RAD;
+        }
+        let [c_lat, c_lon, c_mz] = self.shape;
+        let fx = mf4(&co[0], &co[1], c_lon, &co[2], &xl);
+        let fy = mf4(&co[3], &co[4], c_lat, &co[5], &xa);
+        let mz = mf4(&co[6], &co[7], c_mz, &co[8], &xa);
+        let (mut ox, mut oy, mut om) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+        for l in 0..4 {
+            ox[l] = fx[l] * cx[l];
+            oy[l] = fy[l] * cy[l];
+            om[l] = -mz[l] * cy[l];
+        }
+        (ox, oy, om)
+    }
+
     /// Rolling-resistance force at load `fz` [N] (magnitude; it opposes the rolling).
     #[inline]
     pub fn rolling_force(&self, fz: f64) -> f64 {
@@ -466,9 +570,69 @@ pub fn fast_atan(x: f64) -> f64 {
     a.copysign(x)
 }
 
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The Magic Formula on four lanes: `D·sin(C·atan(B·x − E·(B·x − atan(B·x))))`, x in the
+/// curve's own slip units.
+#[inline(always)]
+fn mf4(d: &[f64; 4], b: &[f64; 4], c: f64, e: &[f64; 4], x: &[f64; 4]) -> [f64; 4] {
+    let mut bx = [0.0; 4];
+    for l in 0..4 {
+        bx[l] = b[l] * x[l];
+    }
+    let a1 = atan4(&bx);
+    let mut arg = [0.0; 4];
+    for l in 0..4 {
+        arg[l] = bx[l] - e[l] * (bx[l] - a1[l]);
+    }
+    let a2 = atan4(&arg);
+    let mut y = [0.0; 4];
+    for l in 0..4 {
+        y[l] = d[l] * fast_sin(c * a2[l]);
+    }
+    y
+}
+
+/// `fast_atan` on four lanes, without branches.
+#[inline(always)]
+fn atan4(x: &[f64; 4]) -> [f64; 4] {
+    let mut out = [0.0; 4];
+    for l in 0..4 {
+        let ax = x[l].abs();
+        let flip = ax > 1.0;
+        let t = if flip { 1.0 / ax } else { ax };
+        let t2 = t * t;
+        let p = 1.0
+            + t2 * (-0.333_331_452_8
+                + t2 * (0.199_935_508_5
+                    + t2 * (-0.142_088_994_4
+                        + t2 * (0.106_562_639_3
+                            + t2 * (-0.075_289_640_0
+                                + t2 * (0.042_909_613_8
+                                    + t2 * (-0.016_165_736_7 + t2 * 0.002_866_225_7)))))));
+        let a = t * p;
+        let a = if flip {
+            std::f64::consts::FRAC_PI_2 - a
+        } else {
+            a
+        };
+        out[l] = a.copysign(x[l]);
+    }
+    out
+}
+
 /// `sin` on |x| ≤ 3π/2 (the Magic Formula's range for C < 3) to within 10⁻⁹: reflection to
 /// [−π/2, π/2] and the Taylor series to x¹⁵.
-#[inline]
+#[inline(always)]
 pub fn fast_sin(x: f64) -> f64 {
     use std::f64::consts::{FRAC_PI_2, PI};
     let y = if x > FRAC_PI_2 {
@@ -613,6 +777,22 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn four_wheels_at_once_give_the_single_wheel_forces(
+            k in proptest::array::uniform4(-1.0f64..1.0), a in proptest::array::uniform4(-1.2f64..1.2),
+            fz in proptest::array::uniform4(-500.0f64..14000.0), mu in 0.2f64..1.2
+        ) {
+            let t = tyre();
+            let ta = a.map(f64::tan);
+            let (fx, fy, mz) = t.forces4(&k, &ta, &fz, mu);
+            for l in 0..4 {
+                let one = t.forces(k[l], ta[l], fz[l], mu);
+                let tol = 1e-9 * (1.0 + fz[l].abs());
+                prop_assert!((one.fx - fx[l]).abs() < tol && (one.fy - fy[l]).abs() < tol && (one.mz - mz[l]).abs() < tol,
+                    "lane {l}: {one:?} vs {} {} {}", fx[l], fy[l], mz[l]);
+            }
+        }
+
         #[test]
         fn forces_stay_inside_the_friction_ellipse(
             kappa in -2.0f64..2.0, alpha in -1.4f64..1.4, fz in 0.0f64..9000.0, mu in 0.1f64..1.2
