@@ -8,11 +8,15 @@
 //!
 //! Modules: `car` (parameters, mass properties, static loads), `body` (equations of motion),
 //! `manoeuvre` (steering profiles, speed controller), `run` (integration, trace, energy audit),
-//! `metrics` (ISO/FMVSS metrics), `single_track` (the linear reference).
+//! `metrics` (ISO/FMVSS metrics), `single_track` (the linear reference); seed 002's sport
+//! motorcycle in `bike` (parameters) and `bike_dynamics` (five-DOF driveline, heave and pitch,
+//! scenarios).
 //!
 //! Key decision: the longitudinal vehicles keep their lumped chassis (`drivelab-sim`); this
 //! crate is the separate, heavier model for handling work, so neither slows the other.
 
+pub mod bike;
+pub mod bike_dynamics;
 pub mod body;
 pub mod car;
 pub mod manoeuvre;
@@ -33,6 +37,18 @@ pub const PRESETS: [(&str, &str, &str); 2] = [
         include_str!("../../../data/cars/compact-car-hybrid.toml"),
     ),
 ];
+
+/// Motorcycle presets: (name, description, file text).
+pub const BIKE_PRESETS: [(&str, &str, &str); 1] = [(
+    "sport-bike",
+    "1000 cc sport bike with rider (seed 002), six speeds, chain drive",
+    include_str!("../../../data/cars/sport-bike.toml"),
+)];
+
+/// The text of a motorcycle preset.
+pub fn bike_preset(name: &str) -> Option<&'static str> {
+    BIKE_PRESETS.iter().find(|p| p.0 == name).map(|p| p.2)
+}
 
 /// The text of a car preset.
 pub fn preset(name: &str) -> Option<&'static str> {
