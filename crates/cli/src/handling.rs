@@ -19,7 +19,7 @@ pub struct HandlingArgs {
     #[arg(long, default_value = "compact-car")]
     car: Vec<String>,
     /// step-steer (ISO 7401), sine-steer, sine-with-dwell (FMVSS 126), steady-circle
-    /// (ISO 4138), straight.
+    /// (ISO 4138), straight, upshift (seed 000 §6: 3→4 at 50 km/h, 50 % load).
     #[arg(long, default_value = "step-steer")]
     manoeuvre: String,
     /// Entry speed, km/h [default: the manoeuvre's: 90, 90, 80, 80, 90].
@@ -147,6 +147,39 @@ fn metrics_rows(r: &RunResult) -> Vec<Row> {
                 "peak lateral acceleration".into(),
                 peak_lateral_accel_mps2,
                 "m/s²",
+            ));
+        }
+        Some(ManoeuvreMetrics::Upshift {
+            wheel_speed_difference_before_radps,
+            wheel_speed_difference_peak_radps,
+            front_wheel_speed_spike_radps,
+            clutch_held_after_s,
+            clutch_and_shaft_loss_j,
+        }) => {
+            v.push((
+                "front − rear wheel speed, before".into(),
+                wheel_speed_difference_before_radps,
+                "rad/s",
+            ));
+            v.push((
+                "front − rear wheel speed, peak after clutch-in".into(),
+                wheel_speed_difference_peak_radps,
+                "rad/s",
+            ));
+            v.push((
+                "front wheel speed spike".into(),
+                front_wheel_speed_spike_radps,
+                "rad/s",
+            ));
+            v.push((
+                "clutch holds after".into(),
+                clutch_held_after_s.unwrap_or(f64::NAN),
+                "s",
+            ));
+            v.push((
+                "clutch and shaft losses".into(),
+                clutch_and_shaft_loss_j,
+                "J",
             ));
         }
         Some(ManoeuvreMetrics::Straight { final_speed_kmh }) => {

@@ -11,6 +11,7 @@ mod export;
 mod fmu;
 mod handling;
 mod hils;
+mod motorcycle;
 mod realtime;
 mod serve;
 mod verify;
@@ -76,6 +77,14 @@ enum Command {
   drivelab handling --manoeuvre sine-with-dwell --steer-deg 150
   drivelab handling --manoeuvre steady-circle --speed-kmh 100 --mu 0.6")]
     Handling(handling::HandlingArgs),
+    /// Seed 002's sport motorcycle: five-DOF driveline, tyre slip, frame heave and pitch;
+    /// case 1 (WOT with upshifts at set engine speeds) or case 2 (standing start in 1st):
+    /// distance covered, front-wheel load and wheelie time.
+    #[command(after_help = "Examples:
+  drivelab motorcycle                                  # WOT from 100 km/h in 3rd, 3→4 and 4→5
+  drivelab motorcycle --scenario standing-start --throttle-pct 45
+  drivelab motorcycle --shift-rpm 11000,11000 --out out/early-shifts")]
+    Motorcycle(motorcycle::MotorcycleArgs),
     /// The web UI on 127.0.0.1: vehicles, scenarios, runs with live plots, results and
     /// comparisons, over a JSON API (/api/openapi.json); shares the workspace's run catalog.
     #[command(
@@ -295,6 +304,7 @@ fn main() -> ExitCode {
         Command::Realtime(a) => realtime::realtime(&a),
         Command::Fmu(a) => fmu::fmu(&a),
         Command::Handling(a) => handling::handling(&a),
+        Command::Motorcycle(a) => motorcycle::motorcycle(&a),
         Command::Serve(a) => serve::serve(&a),
         Command::Verify {
             reference,

@@ -83,3 +83,38 @@ fn bad_flags_and_files_are_named() {
         "{err}"
     );
 }
+
+#[test]
+fn motorcycle_case_1_as_a_user_runs_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = drivelab()
+        .args(["motorcycle", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("shift 3→4") && text.contains("shift 4→5"),
+        "{text}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert!(s["metrics"]["distance_m"].as_f64().unwrap() > 600.0);
+    let out = drivelab()
+        .args([
+            "motorcycle",
+            "--scenario",
+            "standing-start",
+            "--throttle-pct",
+            "140",
+        ])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--throttle-pct 140"));
+}

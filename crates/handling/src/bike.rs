@@ -408,6 +408,17 @@ impl Bike {
         (m, b, h)
     }
 
+    /// `friction` at two slips at once (front, rear): two independent chains side by side.
+    #[inline]
+    pub fn friction2(&self, s0: f64, s1: f64) -> (f64, f64) {
+        use drivelab_models::tyre::{fast_atan, fast_sin};
+        let [b, c, d, e] = self.tyre;
+        let (x0, x1) = (b * s0, b * s1);
+        let (a0, a1) = (fast_atan(x0), fast_atan(x1));
+        let (y0, y1) = (fast_atan(x0 - e * (x0 - a0)), fast_atan(x1 - e * (x1 - a1)));
+        (d * fast_sin(c * y0), d * fast_sin(c * y1))
+    }
+
     /// `f(s)` of eq. 12: friction coefficient at slip s.
     #[inline]
     pub fn friction(&self, s: f64) -> f64 {

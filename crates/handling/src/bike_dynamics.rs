@@ -168,8 +168,8 @@ pub fn derivative(b: &Bike, s: &BikeState, inp: &BikeInputs, out: &mut BikeOutpu
     // Tyres.
     let fz_f = (b.load0[0] - b.kt * s[ZF] - b.ct * s[ZF_DOT]).max(0.0);
     let fz_r = (b.load0[1] - b.kt * s[ZR] - b.ct * s[ZR_DOT]).max(0.0);
-    let fx_f = fz_f * b.friction(s[K_F]);
-    let fx_r = fz_r * b.friction(s[K_R]);
+    let (mu_f, mu_r) = b.friction2(s[K_F], s[K_R]);
+    let (fx_f, fx_r) = (fz_f * mu_f, fz_r * mu_r);
     let vabs = u.abs().max(V_MIN_MPS);
     d[K_F] = (s[W_FW] * b.rf - u - vabs * s[K_F]) / b.relax;
     d[K_R] = (s[W_W] * b.rr - u - vabs * s[K_R]) / b.relax;

@@ -25,15 +25,18 @@
 //! deflection `Δ_i = z_s − x_i·θ + y_i·φ − z_u,i`; tyre load `F_z,i = max(0, F_z0,i − k_t·z_u,i −
 //! c_t·ż_u,i)`, all measured from the static equilibrium.
 //!
-//! **Drive** (seed 000 eqs. 4, 11, 12): the engine turns against a compliant shaft whose far
-//! end turns at `ω_t = i·(ω_FL + ω_FR)/2`; its torque `T_d = k·θ_d + c·(ω_e − ω_t)` reaches the
-//! front wheels through `i` and the efficiency, split by an open differential or a limited-slip
-//! one (locking torque from the faster to the slower wheel).
+//! **Drive** (seed 000 eqs. 2–12): the engine drives the clutch disc through a Karnopp clutch
+//! (sliding: `T_c = u_c·T_max·sgn(ω_e − ω_c)`; stuck: the torque that keeps both together, eq.
+//! 8); the disc turns against a compliant shaft whose far end turns at
+//! `ω_t = i·(ω_FL + ω_FR)/2`; its torque `T_d = k·θ_d + c·(ω_c − ω_t)` reaches the front wheels
+//! through `i` and the efficiency, split by an open differential or a limited-slip one
+//! (locking torque from the faster to the slower wheel). A gear change changes `i` at once;
+//! the shaft then synchronises the disc, as the seed's clutch model does.
 
 use crate::car::Car;
 
 /// Number of states.
-pub const N: usize = 40;
+pub const N: usize = 41;
 // State indices.
 pub const X: usize = 0;
 pub const Y: usize = 1;
@@ -54,13 +57,16 @@ pub const KAPPA: usize = 24;
 pub const TAN_ALPHA: usize = 28;
 pub const OMEGA_E: usize = 32;
 pub const TWIST: usize = 33;
-/// Energy meters, J: engine work, tyre slip, dampers, aerodynamics, rolling, driveline.
-pub const E_ENGINE: usize = 34;
-pub const E_TYRE: usize = 35;
-pub const E_DAMPER: usize = 36;
-pub const E_AERO: usize = 37;
-pub const E_ROLLING: usize = 38;
-pub const E_DRIVELINE: usize = 39;
+/// Clutch disc and gearbox input.
+pub const OMEGA_C: usize = 34;
+/// Energy meters, J: engine work, tyre slip, dampers, aerodynamics, rolling, driveline
+/// (clutch slip, shaft damping, gear losses, limited-slip differential).
+pub const E_ENGINE: usize = 35;
+pub const E_TYRE: usize = 36;
+pub const E_DAMPER: usize = 37;
+pub const E_AERO: usize = 38;
+pub const E_ROLLING: usize = 39;
+pub const E_DRIVELINE: usize = 40;
 
 pub type State = [f64; N];
 
@@ -75,10 +81,14 @@ pub struct Inputs {
     pub ratio: f64,
     /// Road friction relative to the tyre's own dry road.
     pub mu: f64,
+    /// Clutch command, 0 (open) to 1 (closed): the capacity's share.
+    pub clutch: f64,
     /// Road-wheel angles from the steering-wheel angle, and their sines and cosines (set by
     /// `steer`, once per step).
     pub delta: [f64; 4],
     pub sin_cos: [(f64, f64); 4],
+    /// The steering-wheel angle `delta` was computed for (NaN: not yet).
+    steered: f64,
 }
 
 impl Inputs {
@@ -88,8 +98,10 @@ impl Inputs {
             load,
             ratio,
             mu,
+            clutch: 1.0,
             delta: [0.0; 4],
             sin_cos: [(0.0, 1.0); 4],
+            steered: f64::NAN,
         };
         i.steer(car, steering_wheel);
         i
@@ -97,10 +109,11 @@ impl Inputs {
 
     /// Sets the steering-wheel angle [rad] and the road-wheel angles that follow from it.
     pub fn steer(&mut self, car: &Car, steering_wheel: f64) {
-        if steering_wheel == self.steering_wheel && self.sin_cos[0] != (0.0, 0.0) {
+        self.steering_wheel = steering_wheel;
+        if steering_wheel == self.steered {
             return;
         }
-        self.steering_wheel = steering_wheel;
+        self.steered = steering_wheel;
         self.delta = wheel_angles(car, steering_wheel);
         self.sin_cos = self.delta.map(f64::sin_cos);
     }
@@ -126,7 +139,11 @@ pub struct Outputs {
     pub a_y: f64,
     pub a_x: f64,
     pub engine_torque: f64,
+    pub clutch_slip: f64,
 }
+
+/// Slip speed below which the clutch may stick, rad/s.
+const CLUTCH_BAND: f64 = 0.5;
 
 /// Road-wheel angles of the four wheels for a steering-wheel angle (Ackermann share, toe).
 #[inline]
@@ -163,6 +180,7 @@ pub fn stored_energy(car: &Car, s: &State) -> f64 {
         + 0.5 * car.iz * s[R] * s[R]
         + 0.5 * car.sprung_mass * s[W] * s[W]
         + 0.5 * car.engine.inertia * s[OMEGA_E] * s[OMEGA_E]
+        + 0.5 * car.clutch_inertia * s[OMEGA_C] * s[OMEGA_C]
         + 0.5 * car.shaft_k * s[TWIST] * s[TWIST]
         - 0.5 * car.sprung_mass * crate::car::G * car.h_s * (s[PHI] * s[PHI] + s[THETA] * s[THETA]);
     let defl = deflections(car, s);
@@ -217,9 +235,10 @@ pub fn derivative(car: &Car, s: &State, inp: &Inputs, out: &mut Outputs) -> Stat
     let mut p_tyre_to_body = 0.0;
     let mut drive = [0.0; 4];
 
-    // Drive shaft and differential.
+    // Clutch (Karnopp), drive shaft and differential (seed 000 eqs. 3–12).
     let w_t = inp.ratio * 0.5 * (s[OMEGA] + s[OMEGA + 1]);
-    let t_shaft = car.shaft_k * s[TWIST] + car.shaft_c * (s[OMEGA_E] - w_t);
+    let w_c = s[OMEGA_C];
+    let t_shaft = car.shaft_k * s[TWIST] + car.shaft_c * (w_c - w_t);
     let eff = if t_shaft * w_t >= 0.0 {
         car.efficiency
     } else {
@@ -242,11 +261,24 @@ pub fn derivative(car: &Car, s: &State, inp: &Inputs, out: &mut Outputs) -> Stat
         inp.load
     };
     let t_e = car.engine.torque(w_e, load);
-    d[OMEGA_E] = (t_e - t_shaft) / car.engine.inertia;
-    d[TWIST] = w_e - w_t;
+    let cap = inp.clutch.clamp(0.0, 1.0) * car.clutch_capacity;
+    let slip = w_e - w_c;
+    let (je, jc) = (car.engine.inertia, car.clutch_inertia);
+    let t_cl = if slip.abs() < CLUTCH_BAND {
+        // Stuck: the torque that keeps both sides together (seed 000 eq. 8), with a pull
+        // that closes the remaining slip in 10 ms; sliding when that exceeds the capacity.
+        let stick = (jc * t_e + je * t_shaft) / (je + jc) + je * jc / (je + jc) * slip / 0.01;
+        stick.clamp(-cap, cap)
+    } else {
+        cap * slip.signum()
+    };
+    d[OMEGA_E] = (t_e - t_cl) / je;
+    d[OMEGA_C] = (t_cl - t_shaft) / jc;
+    d[TWIST] = w_c - w_t;
     d[E_ENGINE] = t_e * w_e;
-    d[E_DRIVELINE] = car.shaft_c * (w_e - w_t).powi(2) + t_shaft * w_t
+    d[E_DRIVELINE] = t_cl * slip + car.shaft_c * (w_c - w_t).powi(2) + t_shaft * w_t
         - (drive[0] * s[OMEGA] + drive[1] * s[OMEGA + 1]);
+    out.clutch_slip = slip;
 
     // Tyre loads and the wheel-centre velocities in each wheel's frame.
     let mut fz = [0.0; 4];
@@ -347,5 +379,6 @@ pub fn initial_state(car: &Car, speed: f64, ratio: f64) -> State {
         s[OMEGA + i] = speed / car.radius;
     }
     s[OMEGA_E] = ratio * speed / car.radius;
+    s[OMEGA_C] = s[OMEGA_E];
     s
 }

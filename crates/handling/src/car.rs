@@ -158,6 +158,10 @@ pub struct CarDrivelineParams {
     pub shaft_stiffness_nm_per_rad: f64,
     pub shaft_damping_nms_per_rad: f64,
     pub differential: Differential,
+    /// Clutch: capacity when closed (F_n·μ·R of seed 000 eq. 5), N·m, and the disc with the
+    /// gearbox input, kg·m².
+    pub clutch_capacity_nm: f64,
+    pub clutch_disc_inertia_kgm2: f64,
     /// Limited-slip differential: the locking torque at full lock, N·m.
     #[serde(default)]
     pub locking_torque_nm: f64,
@@ -242,6 +246,8 @@ pub struct Car {
     pub shaft_k: f64,
     pub shaft_c: f64,
     pub locking_torque: f64,
+    pub clutch_capacity: f64,
+    pub clutch_inertia: f64,
 }
 
 /// Engine curves over rad/s (seed 000 eq. 1).
@@ -622,6 +628,11 @@ impl CarParams {
             shaft_k,
             shaft_c,
             locking_torque: locking,
+            clutch_capacity: positive("driveline.clutch_capacity_nm", d.clutch_capacity_nm)?,
+            clutch_inertia: positive(
+                "driveline.clutch_disc_inertia_kgm2",
+                d.clutch_disc_inertia_kgm2,
+            )?,
         })
     }
 }

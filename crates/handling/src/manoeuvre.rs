@@ -6,7 +6,9 @@
 //! - `sine-with-dwell` (FMVSS 126): 0.7 Hz sine whose second (negative) peak dwells 0.5 s;
 //!   BOS at the start, COS 1.9286 s later; the throttle is released at BOS, as the rule asks;
 //! - `steady-circle` (ISO 4138, constant speed): the steering-wheel angle rises slowly from zero;
-//! - `straight`: no steering (static loads, coast and cruise checks).
+//! - `straight`: no steering (static loads, coast and cruise checks);
+//! - `upshift` (seed 000 §6): 3→4 at 50 km/h with 50 % load, scripted clutch and pedal: the
+//!   clutch-in shows the front (driven) wheels' speed spike from tyre slip.
 //!
 //! The speed is held by a PI controller on the load request (seed 000 §5), started from the
 //! load that holds the initial speed, so the lead-in before the steering starts is quiet.
@@ -47,16 +49,34 @@ pub enum Manoeuvre {
         speed_kmh: f64,
         duration_s: f64,
     },
+    /// Seed 000 §6: an upshift from `from_gear` (1-based) at `speed_kmh` with `load_pct`,
+    /// scripted clutch and pedal from `start_s`, straight ahead.
+    Upshift {
+        speed_kmh: f64,
+        load_pct: f64,
+        from_gear: usize,
+        start_s: f64,
+        duration_s: f64,
+    },
 }
 
 /// The names `drivelab handling --manoeuvre` accepts.
-pub const NAMES: [&str; 5] = [
+pub const NAMES: [&str; 6] = [
     "step-steer",
     "sine-steer",
     "sine-with-dwell",
     "steady-circle",
     "straight",
+    "upshift",
 ];
+
+/// The upshift's script, from its start: clutch out and pedal up over 0.1 s, the gear
+/// changes at 0.15 s, clutch in and pedal back over 0.3 s from 0.2 s (a brisk shift: the
+/// engine is still above the new gear's speed when the clutch bites).
+const SHIFT_OPEN_S: f64 = 0.10;
+const SHIFT_GEAR_S: f64 = 0.15;
+const SHIFT_CLOSE_FROM_S: f64 = 0.20;
+const SHIFT_CLOSE_S: f64 = 0.30;
 
 /// FMVSS 126: 0.7 Hz, dwell 0.5 s.
 const SWD_FREQ_HZ: f64 = 0.7;
@@ -101,6 +121,13 @@ impl Manoeuvre {
                 speed_kmh: speed_kmh.unwrap_or(90.0),
                 duration_s: duration_s.unwrap_or(5.0),
             },
+            "upshift" => Manoeuvre::Upshift {
+                speed_kmh: speed_kmh.unwrap_or(50.0),
+                load_pct: 50.0,
+                from_gear: 3,
+                start_s: 1.0,
+                duration_s: duration_s.unwrap_or(4.0),
+            },
             other => {
                 return Err(format!(
                     "manoeuvre `{other}`: expected one of {}",
@@ -127,7 +154,8 @@ impl Manoeuvre {
         }
         if let Manoeuvre::StepSteer { start_s, .. }
         | Manoeuvre::SineSteer { start_s, .. }
-        | Manoeuvre::SineWithDwell { start_s, .. } = self
+        | Manoeuvre::SineWithDwell { start_s, .. }
+        | Manoeuvre::Upshift { start_s, .. } = self
         {
             if d <= *start_s + 0.5 {
                 return Err(format!(
@@ -145,6 +173,7 @@ impl Manoeuvre {
             Manoeuvre::SineWithDwell { .. } => "sine-with-dwell",
             Manoeuvre::SteadyCircle { .. } => "steady-circle",
             Manoeuvre::Straight { .. } => "straight",
+            Manoeuvre::Upshift { .. } => "upshift",
         }
     }
 
@@ -154,7 +183,8 @@ impl Manoeuvre {
             | Manoeuvre::SineSteer { speed_kmh, .. }
             | Manoeuvre::SineWithDwell { speed_kmh, .. }
             | Manoeuvre::SteadyCircle { speed_kmh, .. }
-            | Manoeuvre::Straight { speed_kmh, .. } => speed_kmh,
+            | Manoeuvre::Straight { speed_kmh, .. }
+            | Manoeuvre::Upshift { speed_kmh, .. } => speed_kmh,
         }
     }
 
@@ -176,7 +206,8 @@ impl Manoeuvre {
             Manoeuvre::StepSteer { duration_s, .. }
             | Manoeuvre::SineSteer { duration_s, .. }
             | Manoeuvre::SineWithDwell { duration_s, .. }
-            | Manoeuvre::Straight { duration_s, .. } => duration_s,
+            | Manoeuvre::Straight { duration_s, .. }
+            | Manoeuvre::Upshift { duration_s, .. } => duration_s,
         }
     }
 
@@ -193,7 +224,7 @@ impl Manoeuvre {
                 steering_wheel_deg, ..
             } => steering_wheel_deg.abs(),
             Manoeuvre::SteadyCircle { max_deg, .. } => max_deg.abs(),
-            Manoeuvre::Straight { .. } => 0.0,
+            Manoeuvre::Straight { .. } | Manoeuvre::Upshift { .. } => 0.0,
         }
     }
 
@@ -262,7 +293,50 @@ impl Manoeuvre {
                 max_deg,
                 ..
             } => ((t - 1.0).max(0.0) * rate_deg_per_s).min(max_deg),
-            Manoeuvre::Straight { .. } => 0.0,
+            Manoeuvre::Straight { .. } | Manoeuvre::Upshift { .. } => 0.0,
+        }
+    }
+
+    /// A scripted manoeuvre's pedal load (0–1), clutch command (0–1) and gear (1-based) at
+    /// time t; `None` where the speed controller drives.
+    pub fn script(&self, t: f64) -> Option<(f64, f64, usize)> {
+        let Manoeuvre::Upshift {
+            load_pct,
+            from_gear,
+            start_s,
+            ..
+        } = *self
+        else {
+            return None;
+        };
+        let load = load_pct / 100.0;
+        let tau = t - start_s;
+        let gear = if tau >= SHIFT_GEAR_S {
+            from_gear + 1
+        } else {
+            from_gear
+        };
+        let (l, c) = if tau < 0.0 {
+            (load, 1.0)
+        } else if tau < SHIFT_OPEN_S {
+            let f = 1.0 - tau / SHIFT_OPEN_S;
+            (load * f, f)
+        } else if tau < SHIFT_CLOSE_FROM_S {
+            (0.0, 0.0)
+        } else if tau < SHIFT_CLOSE_FROM_S + SHIFT_CLOSE_S {
+            let f = (tau - SHIFT_CLOSE_FROM_S) / SHIFT_CLOSE_S;
+            (load * f, f)
+        } else {
+            (load, 1.0)
+        };
+        Some((l, c, gear))
+    }
+
+    /// When the scripted clutch starts to close again, s.
+    pub fn reengage_s(&self) -> Option<f64> {
+        match *self {
+            Manoeuvre::Upshift { start_s, .. } => Some(start_s + SHIFT_CLOSE_FROM_S),
+            _ => None,
         }
     }
 

@@ -19,7 +19,7 @@ use crate::metrics;
 use crate::single_track::SingleTrack;
 
 /// Trace columns: name (drivelab's `Component_Description_unit`).
-pub const COLUMNS: [&str; 39] = [
+pub const COLUMNS: [&str; 45] = [
     "Sim_Time_s",
     "Vehicle_X_m",
     "Vehicle_Y_m",
@@ -59,6 +59,12 @@ pub const COLUMNS: [&str; 39] = [
     "Wheel_SpeedFR_radps",
     "Engine_Speed_rpm",
     "Engine_Torque_Nm",
+    "Wheel_SpeedRL_radps",
+    "Wheel_SpeedRR_radps",
+    "Clutch_SlipSpeed_radps",
+    "Clutch_Command_1",
+    "Gearbox_Gear_1",
+    "Driver_Load_pct",
 ];
 pub const NCOL: usize = COLUMNS.len();
 
@@ -124,6 +130,15 @@ pub enum ManoeuvreMetrics {
     },
     Straight {
         final_speed_kmh: f64,
+    },
+    /// Seed 000 §6: the driven (front) minus non-driven (rear) wheel speed before the shift
+    /// and its peak after the clutch closes again; when the clutch held again.
+    Upshift {
+        wheel_speed_difference_before_radps: f64,
+        wheel_speed_difference_peak_radps: f64,
+        front_wheel_speed_spike_radps: f64,
+        clutch_held_after_s: Option<f64>,
+        clutch_and_shaft_loss_j: f64,
     },
 }
 
@@ -209,7 +224,17 @@ pub fn run(car: &Car, m: &Manoeuvre, opt: &RunOptions) -> Result<RunResult, Stri
             car.max_steer_wheel.to_degrees()
         ));
     }
-    let ratio = car.gears[opt.gear - 1] * car.final_drive;
+    let start_gear = match m {
+        Manoeuvre::Upshift { from_gear, .. } => *from_gear,
+        _ => opt.gear,
+    };
+    if start_gear == 0 || start_gear + usize::from(m.script(0.0).is_some()) > car.gears.len() {
+        return Err(format!(
+            "gear {start_gear}: expected a gear in 1..={} (an upshift needs the next one too)",
+            car.gears.len()
+        ));
+    }
+    let ratio = car.gears[start_gear - 1] * car.final_drive;
     let v0 = m.speed_kmh() / 3.6;
     let mut s = body::initial_state(car, v0, ratio);
     // Start in steady cruise: road load carried by the shaft's twist and the held load.
@@ -232,11 +257,17 @@ pub fn run(car: &Car, m: &Manoeuvre, opt: &RunOptions) -> Result<RunResult, Stri
     for k in 0..=steps {
         let t = k as f64 * dt;
         inp.steer(car, m.steering_deg(t).to_radians());
-        inp.load = if m.holds_speed(t) {
-            pi.update(v0 - s[body::U], dt)
+        if let Some((load, clutch, gear)) = m.script(t) {
+            inp.load = load;
+            inp.clutch = clutch;
+            inp.ratio = car.gears[gear - 1] * car.final_drive;
         } else {
-            0.0
-        };
+            inp.load = if m.holds_speed(t) {
+                pi.update(v0 - s[body::U], dt)
+            } else {
+                0.0
+            };
+        }
         let k1 = body::derivative(car, &s, &inp, &mut out);
         if k % every == 0 {
             trace.push(row(car, t, &s, &inp, &out));
@@ -303,7 +334,14 @@ pub fn run(car: &Car, m: &Manoeuvre, opt: &RunOptions) -> Result<RunResult, Stri
         sideslip_gain: st.sideslip_gain(v0),
         characteristic_speed_kmh: st.characteristic_speed().map(|v| v * 3.6),
     };
-    let metrics = manoeuvre_metrics(car, m, &trace, v0);
+    let mut metrics = manoeuvre_metrics(car, m, &trace, v0);
+    if let Some(ManoeuvreMetrics::Upshift {
+        clutch_and_shaft_loss_j,
+        ..
+    }) = &mut metrics
+    {
+        *clutch_and_shaft_loss_j = s[body::E_DRIVELINE];
+    }
     Ok(RunResult {
         steps,
         metrics,
@@ -361,7 +399,16 @@ fn row(car: &Car, t: f64, s: &State, inp: &Inputs, o: &Outputs) -> [f64; NCOL] {
     r[36] = s[OMEGA + 1];
     r[37] = s[OMEGA_E] / drivelab_core::units::RPM_TO_RADPS;
     r[38] = o.engine_torque;
-    let _ = car;
+    r[39] = s[OMEGA + 2];
+    r[40] = s[OMEGA + 3];
+    r[41] = o.clutch_slip;
+    r[42] = inp.clutch;
+    r[43] = car
+        .gears
+        .iter()
+        .position(|g| (g * car.final_drive - inp.ratio).abs() < 1e-12)
+        .map_or(0.0, |i| (i + 1) as f64);
+    r[44] = 100.0 * inp.load;
     r
 }
 
@@ -422,5 +469,40 @@ fn manoeuvre_metrics(
         Manoeuvre::Straight { .. } => ManoeuvreMetrics::Straight {
             final_speed_kmh: *column(trace, "Vehicle_Speed_kmh").last()?,
         },
+        Manoeuvre::Upshift { start_s, .. } => {
+            let re = m.reengage_s()?;
+            let (fl, fr) = (
+                column(trace, "Wheel_SpeedFL_radps"),
+                column(trace, "Wheel_SpeedFR_radps"),
+            );
+            let (rl, rr) = (
+                column(trace, "Wheel_SpeedRL_radps"),
+                column(trace, "Wheel_SpeedRR_radps"),
+            );
+            let diff: Vec<f64> = (0..t.len())
+                .map(|i| 0.5 * (fl[i] + fr[i] - rl[i] - rr[i]))
+                .collect();
+            let before = metrics::value_at(&t, &diff, *start_s - 0.05)?;
+            let i_re = t.partition_point(|x| *x < re);
+            let peak = diff[i_re..]
+                .iter()
+                .fold(before, |a, b| if b.abs() > a.abs() { *b } else { a });
+            let front: Vec<f64> = (0..t.len()).map(|i| 0.5 * (fl[i] + fr[i])).collect();
+            let rear: Vec<f64> = (0..t.len()).map(|i| 0.5 * (rl[i] + rr[i])).collect();
+            let spike = (i_re..t.len())
+                .map(|i| front[i] - rear[i] - before)
+                .fold(0.0f64, f64::max);
+            let slip = column(trace, "Clutch_SlipSpeed_radps");
+            let held = (i_re..t.len())
+                .find(|&i| slip[i..].iter().take(20).all(|s| s.abs() < 0.5))
+                .map(|i| t[i] - re);
+            ManoeuvreMetrics::Upshift {
+                wheel_speed_difference_before_radps: before,
+                wheel_speed_difference_peak_radps: peak,
+                front_wheel_speed_spike_radps: spike,
+                clutch_held_after_s: held,
+                clutch_and_shaft_loss_j: f64::NAN,
+            }
+        }
     })
 }

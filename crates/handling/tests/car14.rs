@@ -257,3 +257,34 @@ proptest! {
         prop_assert!(r.audit.residual_rel.abs() < 1e-6);
     }
 }
+
+#[test]
+fn seed_000_upshift_shows_the_driven_wheels_slip_and_the_clutch_in() {
+    let c = car("compact-car");
+    let m = Manoeuvre::named("upshift", None, None, None).unwrap();
+    let r = run(&c, &m, &RunOptions::default()).unwrap();
+    let Some(ManoeuvreMetrics::Upshift {
+        wheel_speed_difference_before_radps: before,
+        wheel_speed_difference_peak_radps: peak,
+        front_wheel_speed_spike_radps: spike,
+        clutch_held_after_s: held,
+        clutch_and_shaft_loss_j: loss,
+    }) = r.metrics
+    else {
+        panic!()
+    };
+    // Driving, the front tyres slip: the driven wheels turn faster than the rear ones.
+    assert!(before > 0.05, "{before}");
+    // The clutch bites with the engine above the new gear's speed: the front wheels spike.
+    assert!(spike > 0.0 && peak > before, "{peak} vs {before}");
+    assert!(held.is_some_and(|t| t < 0.3), "{held:?}");
+    assert!(loss > 0.0);
+    // After the shift the engine turns at the 4th gear's speed: the ratio of the gears.
+    let rpm = column(&r.trace, "Engine_Speed_rpm");
+    let v = column(&r.trace, "Vehicle_Speed_kmh");
+    let (i0, i1) = (90, r.trace.len() - 1);
+    let k0 = rpm[i0] / v[i0];
+    let k1 = rpm[i1] / v[i1];
+    assert!((k1 / k0 - 0.98 / 1.35).abs() < 0.01, "{}", k1 / k0);
+    assert!(r.audit.residual_rel.abs() < 1e-6, "{:?}", r.audit);
+}

@@ -1,4 +1,5 @@
-//! Car files (TOML) for the 14-DOF handling model: read, validate, point at the offending line.
+//! Car and motorcycle files (TOML) for the handling models: read, validate, point at the
+//! offending line.
 //!
 //! As vehicle files: keys carry their unit, unknown keys are errors naming the expected key,
 //! and a validation error's field path (`chassis.cg_to_front_axle_m`, `tyre.lateral_a[7]`) is
@@ -6,6 +7,7 @@
 
 use std::path::Path;
 
+use drivelab_handling::bike::{Bike, BikeParams};
 use drivelab_handling::car::{Car, CarParams};
 
 use crate::error::IoError;
@@ -15,15 +17,47 @@ use crate::vehicle_file::{describe_toml_error, find_field_line};
 pub fn parse_car(text: &str, source_name: &str) -> Result<(CarParams, Car), IoError> {
     let p: CarParams =
         toml::from_str(text).map_err(|e| IoError::content(source_name, describe_toml_error(&e)))?;
-    let car = p.build().map_err(|e| {
-        let msg = e.to_string();
-        let field = msg.split([' ', '=']).next().unwrap_or("");
-        match find_field_line(text, field) {
-            Some(line) => IoError::content(format!("{source_name}:{line}"), msg),
-            None => IoError::content(source_name, msg),
-        }
-    })?;
+    let car = p.build().map_err(|e| located(text, source_name, e))?;
     Ok((p, car))
+}
+
+fn located(text: &str, source_name: &str, e: drivelab_core::CoreError) -> IoError {
+    let msg = e.to_string();
+    let field = msg.split([' ', '=']).next().unwrap_or("");
+    match find_field_line(text, field) {
+        Some(line) => IoError::content(format!("{source_name}:{line}"), msg),
+        None => IoError::content(source_name, msg),
+    }
+}
+
+/// Parses and validates motorcycle TOML text; `source_name` names it in errors.
+pub fn parse_bike(text: &str, source_name: &str) -> Result<(BikeParams, Bike), IoError> {
+    let p: BikeParams =
+        toml::from_str(text).map_err(|e| IoError::content(source_name, describe_toml_error(&e)))?;
+    let bike = p.build().map_err(|e| located(text, source_name, e))?;
+    Ok((p, bike))
+}
+
+/// Reads a motorcycle: a preset name or a path to a TOML file.
+pub fn load_bike(name_or_path: &str) -> Result<(BikeParams, Bike), IoError> {
+    if let Some(text) = drivelab_handling::bike_preset(name_or_path) {
+        return parse_bike(text, &format!("motorcycle preset {name_or_path}"));
+    }
+    let path = Path::new(name_or_path);
+    if !path.exists() {
+        let names: Vec<&str> = drivelab_handling::BIKE_PRESETS
+            .iter()
+            .map(|p| p.0)
+            .collect();
+        return Err(IoError::NotFound {
+            message: format!(
+                "motorcycle `{name_or_path}` is neither a motorcycle preset ({}) nor an existing file",
+                names.join(", ")
+            ),
+        });
+    }
+    let text = crate::error::read_input_text(path)?;
+    parse_bike(&text, &path.display().to_string())
 }
 
 /// Reads a car: a preset name or a path to a TOML file.
@@ -98,6 +132,24 @@ mod tests {
             + 1;
         assert!(
             e.starts_with(&format!("c.toml:{line}: tyre.lateral_a")) && e.contains("E < 1"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn motorcycle_files_name_their_line() {
+        load_bike("sport-bike").unwrap();
+        let text = drivelab_handling::bike_preset("sport-bike")
+            .unwrap()
+            .replace("cg_to_rear_axle_m = 0.70", "cg_to_rear_axle_m = 1.9");
+        let e = parse_bike(&text, "bike.toml").unwrap_err().to_string();
+        let line = text
+            .lines()
+            .position(|l| l.starts_with("cg_to_rear_axle_m"))
+            .unwrap()
+            + 1;
+        assert!(
+            e.starts_with(&format!("bike.toml:{line}: frame.cg_to_rear_axle_m = 1.9")),
             "{e}"
         );
     }

@@ -544,7 +544,7 @@ impl Curve {
 /// `atan` to within 2·10⁻⁸ rad: Abramowitz & Stegun 4.4.49 on [0, 1], `π/2 − atan(1/x)` beyond.
 /// Hand-rolled on purpose: the step evaluates ~40 of these, and libm's exact `atan` would
 /// be most of the car's cost.
-#[inline]
+#[inline(always)]
 pub fn fast_atan(x: f64) -> f64 {
     let ax = x.abs();
     let (t, flip) = if ax > 1.0 {
