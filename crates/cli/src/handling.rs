@@ -31,9 +31,10 @@ pub struct HandlingArgs {
     /// Simulated time, s [default: the manoeuvre's].
     #[arg(long)]
     duration_s: Option<f64>,
-    /// Gear held through the manoeuvre.
-    #[arg(long, default_value_t = 4)]
-    gear: usize,
+    /// Gear held through the manoeuvre [default 4]; for `upshift` the gear shifted from
+    /// [default 3].
+    #[arg(long)]
+    gear: Option<usize>,
     /// Road friction relative to the tyre's dry road.
     #[arg(long, default_value_t = 1.0)]
     mu: f64,
@@ -198,7 +199,11 @@ fn metrics_rows(r: &RunResult) -> Vec<Row> {
 }
 
 pub fn handling(a: &HandlingArgs) -> Res {
-    let m = Manoeuvre::named(&a.manoeuvre, a.speed_kmh, a.steer_deg, a.duration_s)?;
+    let mut m = Manoeuvre::named(&a.manoeuvre, a.speed_kmh, a.steer_deg, a.duration_s)?;
+    if let (Manoeuvre::Upshift { from_gear, .. }, Some(g)) = (&mut m, a.gear) {
+        *from_gear = g;
+    }
+    let gear = a.gear.unwrap_or(4);
     if !(a.step_ms.is_finite() && a.step_ms > 0.0) {
         return Err(format!("--step-ms {}: expected a positive step", a.step_ms).into());
     }
@@ -206,7 +211,7 @@ pub fn handling(a: &HandlingArgs) -> Res {
         dt_s: a.step_ms * 1e-3,
         record_hz: a.record_hz,
         mu: a.mu,
-        gear: a.gear,
+        gear,
     };
     let mut table: Vec<(String, Vec<Row>)> = Vec::new();
     for name in &a.car {
@@ -225,7 +230,7 @@ pub fn handling(a: &HandlingArgs) -> Res {
             "car_description": params.car.description,
             "model": "14-DOF two-track, Magic Formula tyres (drivelab-handling)",
             "manoeuvre": m,
-            "settings": { "step_ms": a.step_ms, "record_hz": a.record_hz, "mu": a.mu, "gear": a.gear },
+            "settings": { "step_ms": a.step_ms, "record_hz": a.record_hz, "mu": a.mu, "gear": gear },
             "mass_kg": car.mass,
             "cg_to_front_axle_m": car.a,
             "cg_height_m": car.h_cg,
@@ -244,21 +249,7 @@ pub fn handling(a: &HandlingArgs) -> Res {
             "real_time_factor": m.duration_s() / wall,
         });
         results::write_json(&dir.join("summary.json"), &summary)?;
-        results::write_atomic(&dir.join("timeseries.csv"), |w| {
-            w.write_all(COLUMNS.join(",").as_bytes())?;
-            w.write_all(b"\n")?;
-            let mut buf = ryu::Buffer::new();
-            for row in &r.trace {
-                for (j, v) in row.iter().enumerate() {
-                    if j > 0 {
-                        w.write_all(b",")?;
-                    }
-                    w.write_all(buf.format(*v).as_bytes())?;
-                }
-                w.write_all(b"\n")?;
-            }
-            Ok(())
-        })?;
+        results::write_rows_csv(&dir.join("timeseries.csv"), &COLUMNS, &r.trace)?;
         eprintln!(
             "{}: {} in {:.3} s ({:.0}× real time) → {}",
             car.name,

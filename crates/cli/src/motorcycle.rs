@@ -126,21 +126,7 @@ pub fn motorcycle(a: &MotorcycleArgs) -> Res {
         "real_time_factor": sc.duration_s() / wall,
     });
     results::write_json(&dir.join("summary.json"), &summary)?;
-    results::write_atomic(&dir.join("timeseries.csv"), |w| {
-        w.write_all(COLUMNS.join(",").as_bytes())?;
-        w.write_all(b"\n")?;
-        let mut buf = ryu::Buffer::new();
-        for row in &r.trace {
-            for (j, v) in row.iter().enumerate() {
-                if j > 0 {
-                    w.write_all(b",")?;
-                }
-                w.write_all(buf.format(*v).as_bytes())?;
-            }
-            w.write_all(b"\n")?;
-        }
-        Ok(())
-    })?;
+    results::write_rows_csv(&dir.join("timeseries.csv"), &COLUMNS, &r.trace)?;
     println!(
         "{} {} ({:.1} s simulated in {:.3} s, {:.0}× real time)",
         bike.name,

@@ -381,9 +381,9 @@ pub fn run_bike(
     record_hz: f64,
     inputs: Option<&dyn Fn(f64) -> (f64, f64)>,
 ) -> Result<BikeRun, String> {
-    if !(dt > 0.0 && dt <= 0.005) {
+    if !(1e-5..=0.005).contains(&dt) {
         return Err(format!(
-            "--step-ms {}: expected a step in (0, 5] ms",
+            "--step-ms {}: expected a step in [0.01, 5] ms",
             dt * 1e3
         ));
     }

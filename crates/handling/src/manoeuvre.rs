@@ -146,6 +146,10 @@ impl Manoeuvre {
                 "--speed-kmh {speed}: expected a speed in [5, 250] km/h"
             ));
         }
+        let sw = self.max_steering_deg();
+        if !sw.is_finite() {
+            return Err(format!("--steer-deg {sw}: expected a finite angle"));
+        }
         let d = self.duration_s();
         if !(d.is_finite() && d > 0.0 && d <= 600.0) {
             return Err(format!(

@@ -197,9 +197,9 @@ pub fn run(car: &Car, m: &Manoeuvre, opt: &RunOptions) -> Result<RunResult, Stri
             car.gears.len()
         ));
     }
-    if !(opt.dt_s > 0.0 && opt.dt_s <= 0.005) {
+    if !(1e-5..=0.005).contains(&opt.dt_s) {
         return Err(format!(
-            "--step-ms {}: expected a step in (0, 5] ms",
+            "--step-ms {}: expected a step in [0.01, 5] ms",
             opt.dt_s * 1e3
         ));
     }

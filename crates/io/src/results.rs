@@ -103,6 +103,30 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), IoError> {
     })
 }
 
+/// Writes fixed-width rows of numbers as CSV under a header (the handling models' traces),
+/// atomically, numbers in their shortest exact form.
+pub fn write_rows_csv<const N: usize>(
+    path: &Path,
+    columns: &[&str; N],
+    rows: &[[f64; N]],
+) -> Result<(), IoError> {
+    write_atomic(path, |w| {
+        w.write_all(columns.join(",").as_bytes())?;
+        w.write_all(b"\n")?;
+        let mut buf = ryu::Buffer::new();
+        for row in rows {
+            for (j, v) in row.iter().enumerate() {
+                if j > 0 {
+                    w.write_all(b",")?;
+                }
+                w.write_all(buf.format(*v).as_bytes())?;
+            }
+            w.write_all(b"\n")?;
+        }
+        Ok(())
+    })
+}
+
 /// Writes a trace as CSV: `time_s` then one column per signal.
 pub fn write_trace_csv(path: &Path, trace: &Trace) -> Result<(), IoError> {
     write_atomic(path, |w| write_trace_csv_to(w, trace))
