@@ -18,7 +18,7 @@ use drivelab_core::CoreError;
 use drivelab_models::params::SpeedTorqueCurve;
 use serde::{Deserialize, Serialize};
 
-use crate::car::G;
+use crate::car::{non_negative as nonneg, positive as pos, G};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -185,22 +185,6 @@ pub struct Bike {
     /// Height of the chain's pulling run: the rear sprocket's top (the chain is taken as
     /// horizontal, so it pulls the frame at the height it pulls the wheel).
     pub chain_height: f64,
-}
-
-fn pos(field: &str, v: f64) -> Result<f64, CoreError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(CoreError::param(field, v, "a positive finite number"))
-    }
-}
-
-fn nonneg(field: &str, v: f64) -> Result<f64, CoreError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(CoreError::param(field, v, "a finite number ≥ 0"))
-    }
 }
 
 impl BikeParams {

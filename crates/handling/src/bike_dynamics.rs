@@ -32,6 +32,7 @@
 use serde::Serialize;
 
 use crate::bike::Bike;
+use crate::body::smooth_sign;
 use drivelab_models::tyre::V_MIN_MPS;
 
 pub const N: usize = 21;
@@ -81,15 +82,6 @@ pub struct BikeOutputs {
 }
 
 const CLUTCH_BAND: f64 = 0.1;
-
-#[inline]
-fn smooth_sign(x: f64, eps: f64) -> f64 {
-    if x.abs() > 10.0 * eps {
-        x.signum()
-    } else {
-        (x / eps).tanh()
-    }
-}
 
 /// Suspension force on the frame (up +) at extension `d` [m] from static and rate `v`.
 #[inline]

@@ -121,7 +121,7 @@ impl Inputs {
 
 /// A smooth sign for friction-like torques: ±1 beyond `eps`, `tanh` inside.
 #[inline]
-fn smooth_sign(x: f64, eps: f64) -> f64 {
+pub(crate) fn smooth_sign(x: f64, eps: f64) -> f64 {
     if x.abs() > 10.0 * eps {
         x.signum()
     } else {

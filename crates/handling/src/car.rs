@@ -271,7 +271,7 @@ impl CarEngine {
     }
 }
 
-fn positive(field: &str, v: f64) -> Result<f64, CoreError> {
+pub(crate) fn positive(field: &str, v: f64) -> Result<f64, CoreError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
@@ -279,7 +279,7 @@ fn positive(field: &str, v: f64) -> Result<f64, CoreError> {
     }
 }
 
-fn non_negative(field: &str, v: f64) -> Result<f64, CoreError> {
+pub(crate) fn non_negative(field: &str, v: f64) -> Result<f64, CoreError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {

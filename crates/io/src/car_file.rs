@@ -38,45 +38,43 @@ pub fn parse_bike(text: &str, source_name: &str) -> Result<(BikeParams, Bike), I
     Ok((p, bike))
 }
 
-/// Reads a motorcycle: a preset name or a path to a TOML file.
-pub fn load_bike(name_or_path: &str) -> Result<(BikeParams, Bike), IoError> {
-    if let Some(text) = drivelab_handling::bike_preset(name_or_path) {
-        return parse_bike(text, &format!("motorcycle preset {name_or_path}"));
+/// A preset's text by name, or a file's: `kind` names it in messages ("car", "motorcycle").
+fn preset_or_file<T>(
+    name_or_path: &str,
+    kind: &str,
+    presets: &[(&str, &str, &'static str)],
+    parse: fn(&str, &str) -> Result<T, IoError>,
+) -> Result<T, IoError> {
+    if let Some(p) = presets.iter().find(|p| p.0 == name_or_path) {
+        return parse(p.2, &format!("{kind} preset {name_or_path}"));
     }
     let path = Path::new(name_or_path);
     if !path.exists() {
-        let names: Vec<&str> = drivelab_handling::BIKE_PRESETS
-            .iter()
-            .map(|p| p.0)
-            .collect();
+        let names: Vec<&str> = presets.iter().map(|p| p.0).collect();
         return Err(IoError::NotFound {
             message: format!(
-                "motorcycle `{name_or_path}` is neither a motorcycle preset ({}) nor an existing file",
+                "{kind} `{name_or_path}` is neither a {kind} preset ({}) nor an existing file",
                 names.join(", ")
             ),
         });
     }
     let text = crate::error::read_input_text(path)?;
-    parse_bike(&text, &path.display().to_string())
+    parse(&text, &path.display().to_string())
+}
+
+/// Reads a motorcycle: a preset name or a path to a TOML file.
+pub fn load_bike(name_or_path: &str) -> Result<(BikeParams, Bike), IoError> {
+    preset_or_file(
+        name_or_path,
+        "motorcycle",
+        &drivelab_handling::BIKE_PRESETS,
+        parse_bike,
+    )
 }
 
 /// Reads a car: a preset name or a path to a TOML file.
 pub fn load_car(name_or_path: &str) -> Result<(CarParams, Car), IoError> {
-    if let Some(text) = drivelab_handling::preset(name_or_path) {
-        return parse_car(text, &format!("car preset {name_or_path}"));
-    }
-    let path = Path::new(name_or_path);
-    if !path.exists() {
-        let names: Vec<&str> = drivelab_handling::PRESETS.iter().map(|p| p.0).collect();
-        return Err(IoError::NotFound {
-            message: format!(
-                "car `{name_or_path}` is neither a car preset ({}) nor an existing file",
-                names.join(", ")
-            ),
-        });
-    }
-    let text = crate::error::read_input_text(path)?;
-    parse_car(&text, &path.display().to_string())
+    preset_or_file(name_or_path, "car", &drivelab_handling::PRESETS, parse_car)
 }
 
 #[cfg(test)]

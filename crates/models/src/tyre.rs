@@ -602,30 +602,12 @@ fn mf4(d: &[f64; 4], b: &[f64; 4], c: f64, e: &[f64; 4], x: &[f64; 4]) -> [f64; 
     y
 }
 
-/// `fast_atan` on four lanes, without branches.
+/// `fast_atan` on four lanes (the same arithmetic, lane by lane, so the chains overlap).
 #[inline(always)]
 fn atan4(x: &[f64; 4]) -> [f64; 4] {
     let mut out = [0.0; 4];
     for l in 0..4 {
-        let ax = x[l].abs();
-        let flip = ax > 1.0;
-        let t = if flip { 1.0 / ax } else { ax };
-        let t2 = t * t;
-        let p = 1.0
-            + t2 * (-0.333_331_452_8
-                + t2 * (0.199_935_508_5
-                    + t2 * (-0.142_088_994_4
-                        + t2 * (0.106_562_639_3
-                            + t2 * (-0.075_289_640_0
-                                + t2 * (0.042_909_613_8
-                                    + t2 * (-0.016_165_736_7 + t2 * 0.002_866_225_7)))))));
-        let a = t * p;
-        let a = if flip {
-            std::f64::consts::FRAC_PI_2 - a
-        } else {
-            a
-        };
-        out[l] = a.copysign(x[l]);
+        out[l] = fast_atan(x[l]);
     }
     out
 }
