@@ -238,7 +238,9 @@ fn what_it_cannot_drive_is_refused_by_name() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(16))]
     /// Any step from 0.1 s to 2 s: the balance closes, and the distance driven plus what the
-    /// report says the vehicle fell behind is the cycle's (to 0.5 %: the cycle is sampled at the step).
+    /// report says the vehicle fell behind is the distance of the cycle as sampled at the step
+    /// (to 0.1 %). That sampled distance is the cycle's own to 1 %: ny_bus's 1 Hz peaks, read
+    /// every 2 s, can move it by 0.6 %.
     #[test]
     fn any_step_closes_and_accounts_for_the_distance(h in 0.1f64..2.0) {
         let p = preset("city-bus");
@@ -246,9 +248,16 @@ proptest! {
         let er = run_cycle(&p, &c, h).unwrap();
         let (res, _) = residual_pct(&er.result);
         prop_assert!(res <= 1e-6);
-        let d = er.result.trace.column("Vehicle_Distance_m").unwrap();
-        let gap = (c.distance() - d[d.len() - 1] - er.report.behind_m).abs() / c.distance();
-        prop_assert!(gap < 0.005, "distance off by {:.2} % beyond the report", 100.0 * gap);
+        let tr = &er.result.trace;
+        let d = tr.column("Vehicle_Distance_m").unwrap();
+        let (time, target) = (&tr.time, tr.column("Cycle_TargetSpeed_kmh").unwrap());
+        let sampled: f64 = (1..time.len())
+            .map(|i| 0.5 * (target[i - 1] + target[i]) * KMH_TO_MPS * (time[i] - time[i - 1]))
+            .sum();
+        let sampling = (sampled - c.distance()).abs() / c.distance();
+        prop_assert!(sampling < 0.01, "the cycle read every {h} s is {:.2} % off", 100.0 * sampling);
+        let gap = (sampled - d[d.len() - 1] - er.report.behind_m).abs() / sampled;
+        prop_assert!(gap < 0.001, "distance off by {:.3} % beyond the report", 100.0 * gap);
         prop_assert!(er.report.max_behind_m >= er.report.behind_m);
     }
 }
