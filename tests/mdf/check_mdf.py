@@ -18,14 +18,21 @@ import pandas as pd
 from asammdf import MDF
 
 
-def main() -> int:
-    bin_, out = sys.argv[1], Path(sys.argv[2])
+def record_all_run(bin_: str, out: Path) -> Path:
+    """The city bus on its default cycle with every signal recorded and one setting changed
+    (`chassis.cda_m2=5.04`), in OUT/run; that folder."""
     run = out / "run"
     subprocess.run(
         [bin_, "run", "--quiet", "--record", "all", "--set", "chassis.cda_m2=5.04",
          "--workspace", str(out / "ws"), "--out", str(run)],
         check=True,
     )
+    return run
+
+
+def main() -> int:
+    bin_, out = sys.argv[1], Path(sys.argv[2])
+    run = record_all_run(bin_, out)
     subprocess.run([bin_, "export", "mdf4", str(run)], check=True)
     csv = pd.read_csv(run / "timeseries.csv")
     mdf = MDF(run / "timeseries.mf4")

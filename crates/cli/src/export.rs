@@ -6,46 +6,13 @@
 //! (run id, vehicle, scenario, cycle, mode, settings). Signals the registry does not know
 //! (none today) get no unit rather than a guessed one.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use drivelab_core::signal::UnitToken;
-use drivelab_io::trace_mdf::{self, ChannelInfo};
+use drivelab_io::trace_info::{channel_info, run_properties};
+use drivelab_io::trace_mdf;
 use drivelab_io::{results, vehicle_file};
-use drivelab_sim::Vehicle;
 
 use crate::Res;
-
-/// The unit as an MDF tool shows it: none for counts, indices, ratios and flags.
-fn unit_text(u: UnitToken) -> &'static str {
-    match u {
-        UnitToken::One | UnitToken::Bool => "",
-        other => other.symbol(),
-    }
-}
-
-/// The run's properties for the file's metadata.
-fn properties(summary: &serde_json::Value) -> Vec<(String, String)> {
-    let mut p = vec![(
-        "tool".to_string(),
-        format!("drivelab {}", env!("CARGO_PKG_VERSION")),
-    )];
-    for key in ["run_id", "vehicle", "scenario", "cycle", "mode", "step_s"] {
-        match summary.get(key) {
-            Some(serde_json::Value::String(s)) => p.push((key.into(), s.clone())),
-            Some(v) if !v.is_null() => p.push((key.into(), v.to_string())),
-            _ => {}
-        }
-    }
-    if let Some(settings) = summary.get("settings").and_then(|s| s.as_array()) {
-        for s in settings {
-            if let (Some(path), Some(value)) = (s["path"].as_str(), s.get("value")) {
-                p.push((format!("set.{path}"), value.to_string()));
-            }
-        }
-    }
-    p
-}
 
 /// Writes `run`'s trace as MDF 4.1 to `out` (default `RUN/timeseries.mf4`).
 pub fn mdf4(run: &Path, out: Option<&Path>) -> Res {
@@ -57,27 +24,9 @@ pub fn mdf4(run: &Path, out: Option<&Path>) -> Res {
             .to_str()
             .ok_or_else(|| format!("{}: not a UTF-8 path", vehicle.display()))?,
     )?;
-    let v = Vehicle::build(&params)?;
-    let specs: HashMap<&str, _> = v
-        .registry
-        .specs()
-        .iter()
-        .map(|s| (s.name.as_str(), s))
-        .collect();
-    let info: Vec<ChannelInfo> = trace
-        .names
-        .iter()
-        .map(|n| match specs.get(n.as_str()) {
-            Some(s) => ChannelInfo {
-                unit: unit_text(s.unit).to_string(),
-                comment: s.doc.clone(),
-                countable: matches!(s.unit, UnitToken::One | UnitToken::Bool),
-            },
-            None => ChannelInfo::default(),
-        })
-        .collect();
+    let info = channel_info(&params, &trace.names)?;
     let path: PathBuf = out.map_or_else(|| run.join("timeseries.mf4"), Path::to_path_buf);
-    trace_mdf::write_mdf4(&path, &trace, &info, &properties(&summary))?;
+    trace_mdf::write_mdf4(&path, &trace, &info, &run_properties(&summary, None))?;
     println!(
         "{}: {} channels, {} samples (MDF 4.1)",
         path.display(),

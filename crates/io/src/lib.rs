@@ -24,6 +24,7 @@ pub mod scenario_file;
 pub mod study_file;
 pub mod table_file;
 pub mod time_table;
+pub mod trace_info;
 pub mod trace_mdf;
 pub mod trace_parquet;
 pub mod vecto;

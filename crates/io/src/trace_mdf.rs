@@ -29,28 +29,13 @@ use mf4_rs::writer::{ColumnData, MdfWriter};
 
 use crate::error::IoError;
 
-/// What the file says of one signal besides its samples.
-#[derive(Debug, Clone, Default)]
-pub struct ChannelInfo {
-    /// Unit as printed (`km/h`, `N·m`); empty for none.
-    pub unit: String,
-    /// What the signal is.
-    pub comment: String,
-    /// Dimensionless or boolean: written as an integer channel where every sample is whole.
-    pub countable: bool,
-}
+use crate::trace_info::whole;
+pub use crate::trace_info::ChannelInfo;
 
 /// Offsets of links inside blocks, fixed by MDF 4.1.
 const CN_UNIT_LINK: u64 = 72;
 const CN_COMMENT_LINK: u64 = 80;
 const HD_COMMENT_LINK: u64 = 64;
-
-/// Whether every sample fits an integer channel exactly.
-fn whole(column: &[f64]) -> bool {
-    column
-        .iter()
-        .all(|v| v.fract() == 0.0 && v.abs() <= f64::from(i32::MAX))
-}
 
 /// Escapes text for XML.
 fn xml(s: &str) -> String {

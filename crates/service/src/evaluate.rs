@@ -210,7 +210,7 @@ pub fn run_context(
 }
 
 /// Writes a run's files: `summary.json`, `vecto_summary.csv`, `timeseries.csv` (and the same
-/// trace, every bit, as `timeseries.parquet`), `vehicle.toml` (each atomically).
+/// trace, every bit, as `timeseries.parquet`, with units, integer gears and the run's settings), `vehicle.toml` (each atomically).
 pub fn save_outputs(
     out: &std::path::Path,
     json: &serde_json::Value,
@@ -225,7 +225,9 @@ pub fn save_outputs(
     std::thread::scope(|scope| -> Res {
         let csv = scope.spawn(|| results::write_trace_csv(&csv_path, trace));
         let rest = (|| -> Res {
-            let parquet = drivelab_io::trace_parquet::to_parquet_tagged(trace, Some(&run_id))?;
+            let info = drivelab_io::trace_info::channel_info(params, &trace.names)?;
+            let run = drivelab_io::trace_info::run_properties(json, Some(&run_id));
+            let parquet = drivelab_io::trace_parquet::to_parquet_described(trace, &info, &run)?;
             results::write_atomic(&out.join("timeseries.parquet"), |w| w.write_all(&parquet))?;
             let vsum = drivelab_analysis::vecto_table::vecto_table_csv(summary);
             results::write_atomic(&out.join("vecto_summary.csv"), |w| {
