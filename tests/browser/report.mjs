@@ -33,6 +33,16 @@ for (const file of reports) {
   const label = await page.evaluate(() => document.querySelector(".uplot .u-label")?.textContent || "");
   await page.locator(`#axis input[value=${axis}]`).check();
   const gearRows = await page.locator("#gears tr").count();
+  // The BSFC map's iso-lines, and its heat map of time: the note names the run's seconds.
+  const isoLevels = await page.evaluate(() => (JSON.parse(document.getElementById("data").textContent).bsfc?.iso || []).length);
+  await page.locator("#mapmode input[value=time]").check();
+  await page.waitForTimeout(200);
+  const heatNote = await page.locator("#mapnote").textContent();
+  await page.locator("#mapmode input[value=points]").check();
+  // The audit waterfall ends where the balance closes (its rest printed in kWh).
+  const rest = await page.evaluate(() => JSON.parse(document.getElementById("data").textContent).audit.map((a) => {
+    const s = a.steps; return s.length ? Math.abs(s[s.length - 1][2]) / Math.max(1e-9, s[0][2]) : 1;
+  }));
   const name = path.basename(path.dirname(path.resolve(file))) + "-" + path.basename(file, ".html");
   await page.screenshot({ path: path.join(outDir, name + ".png"), fullPage: true });
   const problems = [];
@@ -45,8 +55,11 @@ for (const file of reports) {
   if (redrawn !== uplots || !label.startsWith(other === "distance" ? "distance" : "time"))
     problems.push(`switching to ${other}: ${redrawn} charts, first axis label "${label}"`);
   if (gearRows < 3) problems.push(`gear table has ${gearRows} rows`);
+  if (isoLevels < 5) problems.push(`${isoLevels} iso-BSFC lines`);
+  if (!/ s under positive torque on the map/.test(heatNote || "")) problems.push(`time heat map note: "${heatNote}"`);
+  if (rest.some((r) => r > 1e-6)) problems.push(`audit waterfall does not close: rest/engine work ${rest}`);
   if (problems.length) { failed++; console.log(`FAIL ${file}: ${problems.join("; ")}`); }
-  else { passed++; console.log(`ok   ${file}: ${uplots} charts (${axis} axis, ${other} too), ${rows} summary rows, ${gearRows - 1} gears, canvases ${painted}`); }
+  else { passed++; console.log(`ok   ${file}: ${uplots} charts (${axis} axis, ${other} too), ${rows} summary rows, ${gearRows - 1} gears, ${isoLevels} iso-lines, heat map "${heatNote}", canvases ${painted}`); }
   await page.close();
 }
 await browser.close();

@@ -4,21 +4,24 @@
 //! deltas to the first), time charts (speed vs target, engine speed, gear, acceleration,
 //! engine torque, clutch state, fuel rate; converter, shift phase and drive shaft where the
 //! vehicle has them) with runs overlaid and every shift marked on the time axis (a line at its
-//! start in the run's colour: solid up, dashed down), the engine operating points on the BSFC map,
-//! and the energy audit as a chart.
+//! start in the run's colour: solid up, dashed down), the BSFC map with its iso-lines and the
+//! engine's operating points or a heat map of time or fuel per cell ([`engine_map`]), and the
+//! energy audit as a waterfall ([`audit`]).
 //!
 //! **Key design decision:** the page is one file with everything inside — the data as JSON,
 //! the uPlot charting library (MIT, `assets/`) for the time charts, and a few lines of canvas
 //! drawing for the map and the audit — so it opens in any browser, offline, years later.
 //! Rendering is a pure function of the runs; writing the file is `drivelab-io`'s job.
 
+pub mod audit;
 pub mod decimate;
 pub mod derived;
+pub mod engine_map;
 pub mod units;
 
 use drivelab_core::trace::Trace;
-use drivelab_core::units::{NewtonMeters, RadPerSec};
 use drivelab_sim::VehicleParams;
+use engine_map::BsfcGrid;
 use serde_json::{json, Value};
 
 const UPLOT_JS: &str = include_str!("../assets/uPlot.iife.min.js");
@@ -97,6 +100,7 @@ const AUDIT: &[(&str, &str)] = &[
     ("machine_losses", "machine losses"),
     ("electric_auxiliaries", "electric auxiliaries"),
     ("engine_negative", "engine braking"),
+    ("starter_losses", "starter losses"),
     ("residual", "residual"),
 ];
 
@@ -249,42 +253,6 @@ fn charts(runs: &[RunData]) -> Value {
     Value::Array(out)
 }
 
-/// The BSFC map of a vehicle's engine on a grid (g/kWh; null where the engine cannot run).
-fn bsfc_map(p: &VehicleParams) -> Option<Value> {
-    let engine = p.engine.build().ok()?;
-    let fl = &p.engine.full_load;
-    let (n_lo, n_hi) = (p.engine.idle_speed_rpm, *fl.speed_rpm.last()?);
-    let t_hi = fl.torque_nm.iter().copied().fold(0.0, f64::max);
-    let (nx, ny) = (48, 36);
-    let speeds: Vec<f64> = (0..nx)
-        .map(|i| n_lo + (n_hi - n_lo) * i as f64 / (nx - 1) as f64)
-        .collect();
-    let torques: Vec<f64> = (0..ny)
-        .map(|j| t_hi * (j as f64 + 0.5) / ny as f64)
-        .collect();
-    let cells: Vec<Vec<Value>> = speeds
-        .iter()
-        .map(|&n| {
-            let w = RadPerSec::from_rpm(n);
-            let tmax = engine.max_torque(w).0;
-            torques
-                .iter()
-                .map(|&t| {
-                    if t > tmax || t <= 0.0 {
-                        return Value::Null;
-                    }
-                    let fuel_gph = engine.fuel_rate(w, NewtonMeters(t)).0 * 3.6e6;
-                    let kw = t * w.0 / 1000.0;
-                    json!((fuel_gph / kw * 10.0).round() / 10.0)
-                })
-                .collect()
-        })
-        .collect();
-    Some(
-        json!({"speed_rpm": speeds, "torque_nm": torques, "bsfc_g_per_kwh": cells, "full_load": {"speed_rpm": fl.speed_rpm, "torque_nm": fl.torque_nm}}),
-    )
-}
-
 /// Engine operating points of a run (decimated), where the engine delivers torque.
 fn operating_points(r: &RunData) -> Value {
     let (Some(n), Some(t)) = (
@@ -335,20 +303,28 @@ fn summary_rows(runs: &[RunData]) -> Value {
 
 /// Renders the report page.
 pub fn render(runs: &[RunData]) -> String {
+    let falls: Vec<Vec<audit::Step>> = runs
+        .iter()
+        .map(|r| audit::waterfall(&r.summary["energy_kwh"], AUDIT))
+        .collect();
     let audit: Vec<Value> = runs
         .iter()
-        .map(|r| {
-            let e = &r.summary["energy_kwh"];
-            json!({"run": r.name, "engine_positive": e["engine_positive"], "items": AUDIT.iter().map(|(k, label)| json!([label, e[*k]])).collect::<Vec<_>>()})
-        })
+        .zip(&falls)
+        .map(|(r, w)| json!({"run": r.name, "steps": audit::to_json(w)}))
         .collect();
+    let grid = runs
+        .iter()
+        .find_map(|r| r.vehicle.as_ref().and_then(|p| BsfcGrid::of(p, 48, 36)));
     let payload = json!({
         "runs": runs.iter().map(|r| r.name.clone()).collect::<Vec<_>>(),
         "summary": summary_rows(runs),
         "charts": charts(runs),
-        "bsfc": runs.iter().find_map(|r| r.vehicle.as_ref().and_then(bsfc_map)),
+        "bsfc": grid.as_ref().map(BsfcGrid::to_json),
+        // Time and fuel per map cell, per run (on the first vehicle's map).
+        "heat": runs.iter().map(|r| json!({"run": r.name, "cells": grid.as_ref().and_then(|g| g.residence(&r.trace)).map(|h| h.to_json())})).collect::<Vec<_>>(),
         "points": runs.iter().map(|r| json!({"run": r.name, "points": operating_points(r)})).collect::<Vec<_>>(),
         "audit": audit,
+        "audit_rows": audit::rows(&falls, AUDIT),
         "shifts": runs.iter().map(|r| json!({"run": r.name, "shifts": shift_marks(&r.summary)})).collect::<Vec<_>>(),
         "gears": runs.iter().map(|r| json!({"run": r.name, "share_pct": derived::gear_share_pct(&r.trace)})).collect::<Vec<_>>(),
         // Missions are laid out by distance; cycles and scenarios by time.
