@@ -96,6 +96,7 @@ const AUDIT: &[(&str, &str)] = &[
     ("rolling", "rolling"),
     ("grade", "grade"),
     ("kinetic_change", "kinetic change"),
+    ("drive_shaft_twist", "drive shaft twist (stored)"),
     ("battery_losses", "battery losses"),
     ("machine_losses", "machine losses"),
     ("electric_auxiliaries", "electric auxiliaries"),
