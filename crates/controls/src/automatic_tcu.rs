@@ -848,7 +848,7 @@ impl Controller for AutomaticTcu {
             .map(|(n, _)| r.lookup(n))
             .collect::<Result<_, _>>()?;
         self.element_torque_ids = (1..=self.elements)
-            .map(|k| r.lookup(&format!("Gearbox_Element{k}Torque_Nm")).ok())
+            .map(|k| r.find(&format!("Gearbox_Element{k}Torque_Nm")))
             .collect::<Option<Vec<_>>>()
             .unwrap_or_default();
         self.element_torques = vec![0.0; self.element_torque_ids.len()];

@@ -334,7 +334,7 @@ impl Controller for Tcu {
             clutch_cmd,
             sync,
             limit,
-            electric: r.lookup("Hcu_ElectricDrive_bool").ok(),
+            electric: r.find("Hcu_ElectricDrive_bool"),
         });
         Ok(())
     }

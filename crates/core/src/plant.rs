@@ -381,7 +381,7 @@ impl Connect<'_> {
     }
     /// A signal's id if it exists.
     pub fn find(&self, name: &str) -> Option<SignalId> {
-        self.registry.lookup(name).ok()
+        self.registry.find(name)
     }
     /// Whether a battery feeds a DC bus.
     pub fn has_dc_source(&self) -> bool {

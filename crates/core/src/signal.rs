@@ -210,6 +210,11 @@ impl Registry {
         Ok(id)
     }
 
+    /// The id of a signal that may be absent (at set-up time, never per step).
+    pub fn find(&self, name: &str) -> Option<SignalId> {
+        self.by_name.get(name).copied()
+    }
+
     /// Resolves a name (at set-up time, never per step); the error suggests close names.
     pub fn lookup(&self, name: &str) -> Result<SignalId, CoreError> {
         self.by_name.get(name).copied().ok_or_else(|| {

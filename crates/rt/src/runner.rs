@@ -52,7 +52,7 @@ pub fn run<C: Channel>(
         "Gearbox_Gear_1",
         "Engine_FuelRate_gps",
     ]
-    .map(|n| reg.lookup(n).ok());
+    .map(|n| reg.find(n));
     let every = ((0.25 / h).round() as u64).max(1);
     let mut pacer = Pacer::new(h);
     let mut interrupted = false;

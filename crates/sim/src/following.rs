@@ -41,8 +41,8 @@ impl FollowMonitor {
     /// A monitor for a vehicle with a target speed on its bus (`mission`: distance-based).
     pub fn connect(r: &Registry, mission: bool) -> Option<Self> {
         Some(Self {
-            target: r.lookup("Cycle_TargetSpeed_kmh").ok()?,
-            speed: r.lookup("Vehicle_Speed_kmh").ok()?,
+            target: r.find("Cycle_TargetSpeed_kmh")?,
+            speed: r.find("Vehicle_Speed_kmh")?,
             stats: FollowStats::new(mission),
         })
     }

@@ -83,7 +83,7 @@ pub struct ShiftMonitor {
 impl ShiftMonitor {
     /// A monitor for a vehicle with a gearbox (None without one).
     pub fn connect(r: &Registry) -> Option<Self> {
-        let id = |n: &str| r.lookup(n).ok();
+        let id = |n: &str| r.find(n);
         let ids = Ids {
             gear: id("Gearbox_Gear_1")?,
             cmd: id("GearboxCmd_Gear_1")?,

@@ -268,7 +268,7 @@ impl Simulation {
             Record::All => (0..reg.len()).for_each(|i| add(SignalId(i as u16))),
             Record::Default | Record::DefaultAnd(_) => {
                 for n in DEFAULT_RECORDED {
-                    if let Ok(id) = reg.lookup(n) {
+                    if let Some(id) = reg.find(n) {
                         add(id);
                     }
                 }
@@ -288,14 +288,14 @@ impl Simulation {
         }
         if vehicle.is_hybrid() {
             for n in HYBRID_RECORDED {
-                if let Ok(id) = reg.lookup(n) {
+                if let Some(id) = reg.find(n) {
                     add(id);
                 }
             }
         }
         // The emission masses of an engine with maps: the summary's totals need them.
         for (_, n) in drivelab_core::emission::SPECIES {
-            if let Ok(id) = reg.lookup(n) {
+            if let Some(id) = reg.find(n) {
                 add(id);
             }
         }

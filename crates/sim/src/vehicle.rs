@@ -656,7 +656,7 @@ impl Vehicle {
             params: p.clone(),
             speed_id: registry.lookup("Vehicle_Speed_mps")?,
             distance_id: registry.lookup("Vehicle_Distance_m")?,
-            soc_id: registry.lookup("Battery_Soc_pct").ok(),
+            soc_id: registry.find("Battery_Soc_pct"),
             registry,
             bus,
             schedule: vec![(1, 0); controllers.len()],

@@ -121,7 +121,7 @@ pub fn start(
                 if let Ok(mut t) = live.total_s.lock() {
                     *t = sim.total_steps() as f64 * sim.step_s();
                 }
-                LIVE_SIGNALS.map(|n| reg.lookup(n).ok())
+                LIVE_SIGNALS.map(|n| reg.find(n))
             });
             let bus = &sim.vehicle.bus;
             let t = sim.time();

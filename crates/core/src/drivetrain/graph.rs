@@ -26,6 +26,14 @@
 //! A constraint that the others already imply (a clutch across two members a locked gear set
 //! already holds together) makes `G·P·H` singular: it is found by the pivoting and dropped for
 //! that structure (its reaction is then carried by the others).
+//!
+//! # The hot path
+//! A step whose structure is cached touches only flat arrays: each friction element and
+//! shaft is copied at construction into a small record of body indices (a brake's ground is
+//! the extra body `n`, whose speed stays zero, so the slip of a clutch and of a brake is the
+//! same expression), and each cached structure keeps `R` and `Λ` as full-width rows (zeros
+//! outside a constraint's island), so the products are plain dot products over the bodies.
+//! The arithmetic is the block-wise one term for term (the added terms are exact zeros).
 
 use super::dense;
 use super::{GearInput, Inputs, Outputs, Topology};
@@ -48,9 +56,28 @@ const MAX_FLIPS: u8 = 3;
 const MAX_ITERATIONS: u32 = 24;
 /// Structures kept in the cache.
 const CACHE: usize = 6;
+/// Body slots of the per-step arrays: every body and, last, the ground (so a drivetrain has
+/// at most `BODY_SLOTS − 1` bodies; [`Topology::validate`] says so).
+pub(super) const BODY_SLOTS: usize = 64;
+/// Slots of the per-friction-element arrays (the most friction elements a drivetrain has).
+pub(super) const FRICTION_SLOTS: usize = 64;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A body index masked to the slots (a power of two: no bounds check; indices are checked
+/// against the counts once, in [`Topology::validate`]).
+#[inline(always)]
+fn bi(i: usize) -> usize {
+    i & (BODY_SLOTS - 1)
+}
+
+/// A friction element's index masked to its slots.
+#[inline(always)]
+fn fx(i: usize) -> usize {
+    i & (FRICTION_SLOTS - 1)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 enum FMode {
+    #[default]
     Open,
     /// Stuck.
     Locked,
@@ -58,8 +85,9 @@ enum FMode {
     Slip(f64),
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 enum GMode {
+    #[default]
     None,
     Pinned,
     Slide(f64),
@@ -77,7 +105,33 @@ enum Con {
 /// The sparse row of `G` and column of `H` of one constraint: (body, g, h) entries, count.
 type ConEntries = ([(usize, f64, f64); 3], usize);
 
-/// One island of a cached structure: its bodies and constraints and the dense `R`, `Λ`.
+/// A friction element as the step reads it. A brake's `b` is the ground body `n`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Fric {
+    a: usize,
+    b: usize,
+    ratio: f64,
+    efficiency: f64,
+    grounded: bool,
+    /// Between two shafts with losses: the power's direction is part of the structure.
+    directed: bool,
+}
+
+/// A compliant shaft as the step reads it.
+#[derive(Debug, Clone, Copy)]
+struct Shaft {
+    a: usize,
+    b: usize,
+    stiffness: f64,
+    damping: f64,
+    backlash: f64,
+    /// Half the backlash gap, rad.
+    half: f64,
+    /// The trapezoidal step's torque per unit end-speed difference: `k·h/4 + c/2`.
+    kd: f64,
+}
+
+/// One island of a structure being built: its bodies and constraints and the dense `R`, `Λ`.
 #[derive(Debug, Clone, Default)]
 struct Block {
     bodies: Vec<usize>,
@@ -92,9 +146,11 @@ struct Entry {
     structure: Vec<u64>,
     version: u64,
     cons: Vec<Con>,
-    blocks: Vec<Block>,
-    /// Constraints the others imply (left out of every block): they carry nothing.
-    redundant: Vec<usize>,
+    /// `R` over all bodies, `n × n` row-major (zero between islands).
+    rm: Vec<f64>,
+    /// `Λ` over all bodies, a row per constraint (a redundant constraint's row is zero: it
+    /// carries nothing).
+    lm: Vec<f64>,
     /// Last use (for the least-recently-used replacement).
     used: u64,
 }
@@ -102,14 +158,26 @@ struct Entry {
 /// State and scratch of the general solver.
 #[derive(Debug, Clone)]
 pub struct GraphSolver {
-    pub(super) inertia: Vec<f64>,
-    pub(super) speed: Vec<f64>,
+    /// Bodies, friction elements.
+    n: usize,
+    nf: usize,
+    pub(super) inertia: [f64; BODY_SLOTS],
+    /// Every body's speed and, after the last body, the ground's (always zero).
+    pub(super) speed: [f64; BODY_SLOTS],
     pub(super) twist: Vec<f64>,
-    pub(super) pinned: Vec<bool>,
-    pub(super) friction_state: Vec<FrictionState>,
-    locked: Vec<bool>,
+    pub(super) pinned: [bool; BODY_SLOTS],
+    pub(super) friction_state: [FrictionState; FRICTION_SLOTS],
+    fric: [Fric; FRICTION_SLOTS],
+    shafts: Vec<Shaft>,
+    /// Each gear's two bodies.
+    gear_ends: Vec<(usize, usize)>,
+    /// Each fluid coupling's two bodies.
+    fluid_ends: Vec<(usize, usize)>,
+    /// Offsets of the items in the structure vector ([`GraphSolver::encode`]).
+    offsets: [usize; 4],
+    locked: [bool; FRICTION_SLOTS],
     gear_fwd: Vec<bool>,
-    fric_fwd: Vec<bool>,
+    fric_fwd: [bool; FRICTION_SLOTS],
     planet_fwd: Vec<bool>,
     spring_state: Vec<i8>,
     version: u64,
@@ -118,10 +186,10 @@ pub struct GraphSolver {
     cache: Vec<Entry>,
     clock: u64,
     // Per-step scratch (sized once).
-    fmode: Vec<FMode>,
+    fmode: [FMode; FRICTION_SLOTS],
     /// Stuck within this step (not re-stuck after a break in the same step).
-    newly: Vec<bool>,
-    gmode: Vec<GMode>,
+    newly: [bool; FRICTION_SLOTS],
+    gmode: [GMode; BODY_SLOTS],
     flips: Vec<u8>,
     /// Switched by the current check's constraint pass (friction elements, then bodies): an
     /// element that just broke away or unpinned is not judged again on the speeds of the
@@ -134,8 +202,15 @@ pub struct GraphSolver {
     active: Vec<usize>,
     /// The entry the last step ended on (looked at first).
     last_entry: usize,
-    r: Vec<f64>,
-    w_end: Vec<f64>,
+    /// Whether `structure` and `last_entry` describe the modes the last step ended with
+    /// (false until a step ran, and after the modes were reset by hand).
+    ended_on_entry: bool,
+    /// Right-hand side.
+    r: [f64; BODY_SLOTS],
+    /// End-of-step speeds; the ground's stays zero.
+    w_end: [f64; BODY_SLOTS],
+    /// Mid-step speeds (the energies' speeds), filled by the commit.
+    w_mid: [f64; BODY_SLOTS],
     lambda: Vec<f64>,
     spring_t0: Vec<f64>,
 }
@@ -144,15 +219,54 @@ impl GraphSolver {
     pub(super) fn new(t: &Topology) -> Self {
         let n = t.bodies.len();
         let items = t.gears.len() + t.frictions.len() + n + t.planetaries.len() + t.springs.len();
+        let mut fric = [Fric::default(); FRICTION_SLOTS];
+        for (slot, f) in fric.iter_mut().zip(&t.frictions) {
+            *slot = Fric {
+                a: f.a.0,
+                b: f.b.map_or(n, |b| b.0),
+                ratio: f.ratio,
+                efficiency: f.efficiency,
+                grounded: f.b.is_none(),
+                directed: f.b.is_some() && f.efficiency != 1.0,
+            };
+        }
+        let mut inertia = [0.0; BODY_SLOTS];
+        for (j, b) in inertia.iter_mut().zip(&t.bodies) {
+            *j = b.1;
+        }
+        let shafts = t
+            .springs
+            .iter()
+            .map(|s| Shaft {
+                a: s.a.0,
+                b: s.b.0,
+                stiffness: s.stiffness,
+                damping: s.damping,
+                backlash: s.backlash,
+                half: 0.5 * s.backlash,
+                kd: 0.25 * s.stiffness * 0.0 + 0.5 * s.damping,
+            })
+            .collect();
+        let g = t.gears.len();
+        let f = g + t.frictions.len();
+        let b = f + n;
+        let p = b + t.planetaries.len();
         Self {
-            inertia: t.bodies.iter().map(|b| b.1).collect(),
-            speed: vec![0.0; n],
+            n,
+            nf: t.frictions.len(),
+            inertia,
+            speed: [0.0; BODY_SLOTS],
             twist: vec![0.0; t.springs.len()],
-            pinned: vec![false; n],
-            friction_state: vec![FrictionState::Open; t.frictions.len()],
-            locked: vec![false; t.frictions.len()],
+            pinned: [false; BODY_SLOTS],
+            friction_state: [FrictionState::Open; FRICTION_SLOTS],
+            fric,
+            shafts,
+            gear_ends: t.gears.iter().map(|g| (g.a.0, g.b.0)).collect(),
+            fluid_ends: t.fluids.iter().map(|f| (f.a.0, f.b.0)).collect(),
+            offsets: [g, f, b, p],
+            locked: [false; FRICTION_SLOTS],
             gear_fwd: vec![true; t.gears.len()],
-            fric_fwd: vec![true; t.frictions.len()],
+            fric_fwd: [true; FRICTION_SLOTS],
             planet_fwd: vec![true; t.planetaries.len()],
             spring_state: t
                 .springs
@@ -164,16 +278,18 @@ impl GraphSolver {
             last_gears: vec![GearInput::default(); t.gears.len()],
             cache: Vec::new(),
             clock: 0,
-            fmode: vec![FMode::Open; t.frictions.len()],
-            newly: vec![false; t.frictions.len()],
-            gmode: vec![GMode::None; n],
+            fmode: [FMode::Open; FRICTION_SLOTS],
+            newly: [false; FRICTION_SLOTS],
+            gmode: [GMode::None; BODY_SLOTS],
             flips: vec![0; items],
             switched: vec![false; t.frictions.len() + n],
             structure: vec![0; items.div_ceil(32).max(1)],
             active: Vec::with_capacity(t.frictions.len()),
             last_entry: 0,
-            r: vec![0.0; n],
-            w_end: vec![0.0; n],
+            ended_on_entry: false,
+            r: [0.0; BODY_SLOTS],
+            w_end: [0.0; BODY_SLOTS],
+            w_mid: [0.0; BODY_SLOTS],
             lambda: vec![0.0; t.gears.len() + t.frictions.len() + n + t.planetaries.len()],
             spring_t0: vec![0.0; t.springs.len()],
         }
@@ -187,19 +303,19 @@ impl GraphSolver {
     }
 
     pub(super) fn kinetic_energy(&self) -> f64 {
-        self.inertia
+        self.inertia[..self.n]
             .iter()
             .zip(&self.speed)
             .map(|(j, w)| 0.5 * j * w * w)
             .sum()
     }
 
-    pub(super) fn spring_energy(&self, t: &Topology) -> f64 {
-        t.springs
+    pub(super) fn spring_energy(&self) -> f64 {
+        self.shafts
             .iter()
             .zip(&self.twist)
             .map(|(s, &x)| {
-                let e = (x.abs() - 0.5 * s.backlash).max(0.0);
+                let e = (x.abs() - s.half).max(0.0);
                 0.5 * s.stiffness * e * e
             })
             .sum()
@@ -209,40 +325,32 @@ impl GraphSolver {
     pub(super) fn reset_modes(&mut self) {
         self.locked.iter_mut().for_each(|x| *x = false);
         self.pinned.iter_mut().for_each(|x| *x = false);
-    }
-
-    /// Offsets of the items in the structure vector.
-    fn offsets(t: &Topology) -> [usize; 4] {
-        let g = t.gears.len();
-        let f = g + t.frictions.len();
-        let b = f + t.bodies.len();
-        let p = b + t.planetaries.len();
-        [g, f, b, p]
+        self.ended_on_entry = false;
     }
 
     /// Encodes the current modes as the structure vector: two bits an item (gears: 0 open,
     /// 1 forwards, 2 backwards; frictions: 0 not stuck, 1/2 stuck forwards/backwards; bodies:
     /// 1 pinned; planetary sets: 1/2 forwards/backwards; shafts: side of the gap + 1).
-    fn encode(&mut self, t: &Topology, inp: &Inputs) {
+    fn encode(&mut self, inp: &Inputs) {
         #[inline(always)]
         fn put(words: &mut [u64], i: usize, v: u8) {
             words[i >> 5] |= u64::from(v) << ((i & 31) * 2);
         }
-        let [og, of, ob, op] = Self::offsets(t);
+        let [og, of, ob, op] = self.offsets;
         let w = &mut self.structure;
-        w.iter_mut().for_each(|x| *x = 0);
-        for (gi, g) in inp.gears.iter().enumerate() {
+        w.fill(0);
+        for (gi, (g, &fwd)) in inp.gears.iter().zip(&self.gear_fwd).enumerate() {
             if g.engaged {
-                put(w, gi, if self.gear_fwd[gi] { 1 } else { 2 });
+                put(w, gi, if fwd { 1 } else { 2 });
             }
         }
         for &fi in &self.active {
-            if self.fmode[fi] == FMode::Locked {
+            if matches!(self.fmode[fi], FMode::Locked) {
                 put(w, og + fi, if self.fric_fwd[fi] { 1 } else { 2 });
             }
         }
-        for (k, m) in self.gmode.iter().enumerate() {
-            if *m == GMode::Pinned {
+        for (k, m) in self.gmode[..self.n].iter().enumerate() {
+            if matches!(m, GMode::Pinned) {
                 put(w, of + k, 1);
             }
         }
@@ -257,7 +365,10 @@ impl GraphSolver {
     /// The cache entry of the current structure (built if missing).
     fn entry(&mut self, t: &Topology, inp: &Inputs) -> usize {
         self.clock += 1;
-        let hit = |e: &Entry| e.version == self.version && e.structure == self.structure;
+        let (version, structure) = (self.version, &self.structure);
+        let hit = |e: &Entry| {
+            e.version == version && e.structure.iter().zip(structure).all(|(a, b)| a == b)
+        };
         let last = self.last_entry;
         let found = if self.cache.get(last).is_some_and(hit) {
             Some(last)
@@ -339,10 +450,18 @@ impl GraphSolver {
         (e, n)
     }
 
+    /// The trapezoidal coupling of shaft `si` in the current structure (zero inside the gap).
+    fn spring_s(&self, si: usize) -> f64 {
+        if self.spring_state[si] == 0 {
+            0.0
+        } else {
+            self.shafts[si].kd
+        }
+    }
+
     /// Builds the cache entry of the current structure.
     fn build(&self, t: &Topology, inp: &Inputs) -> Entry {
-        let n = t.bodies.len();
-        let h = self.h;
+        let n = self.n;
         let mut cons = Vec::new();
         for (gi, g) in inp.gears.iter().enumerate() {
             if g.engaged {
@@ -383,17 +502,9 @@ impl GraphSolver {
                 join(&mut parent, e[0].0, e[j].0);
             }
         }
-        let spring_s = |si: usize| -> f64 {
-            let s = t.springs[si];
-            if self.spring_state[si] == 0 {
-                0.0
-            } else {
-                0.25 * s.stiffness * h + 0.5 * s.damping
-            }
-        };
-        for (si, s) in t.springs.iter().enumerate() {
-            if spring_s(si) > 0.0 {
-                join(&mut parent, s.a.0, s.b.0);
+        for (si, s) in self.shafts.iter().enumerate() {
+            if self.spring_s(si) > 0.0 {
+                join(&mut parent, s.a, s.b);
             }
         }
         let mut roots: Vec<usize> = Vec::new();
@@ -417,41 +528,48 @@ impl GraphSolver {
             blocks[block_of[e[0].0]].cons.push(ci);
         }
         for b in &mut blocks {
-            Self::factor(self, t, b, &entries, &spring_s);
+            self.factor(b, &entries);
         }
-        let redundant = (0..cons.len())
-            .filter(|ci| !blocks.iter().any(|b| b.cons.contains(ci)))
-            .collect();
+        // Full-width rows; a constraint no block kept (redundant) keeps a zero row.
+        let mut rm = vec![0.0; n * n];
+        let mut lm = vec![0.0; cons.len() * n];
+        for b in &blocks {
+            let nb = b.bodies.len();
+            for (i, &k) in b.bodies.iter().enumerate() {
+                for (j, &kj) in b.bodies.iter().enumerate() {
+                    rm[k * n + kj] = b.r[i * nb + j];
+                }
+            }
+            for (ci, &c) in b.cons.iter().enumerate() {
+                for (j, &kj) in b.bodies.iter().enumerate() {
+                    lm[c * n + kj] = b.lam[ci * nb + j];
+                }
+            }
+        }
         Entry {
-            redundant,
             structure: self.structure.clone(),
             version: self.version,
             cons,
-            blocks,
+            rm,
+            lm,
             used: self.clock,
         }
     }
 
     /// Forms `R` and `Λ` of one island, dropping redundant constraints.
-    fn factor(
-        &self,
-        t: &Topology,
-        b: &mut Block,
-        entries: &[ConEntries],
-        spring_s: &dyn Fn(usize) -> f64,
-    ) {
+    fn factor(&self, b: &mut Block, entries: &[ConEntries]) {
         let nb = b.bodies.len();
         let local = |k: usize| b.bodies.iter().position(|&x| x == k);
         let mut kmat = vec![0.0; nb * nb];
         for (i, &k) in b.bodies.iter().enumerate() {
             kmat[i * nb + i] = self.inertia[k] / self.h;
         }
-        for (si, s) in t.springs.iter().enumerate() {
-            let sv = spring_s(si);
+        for (si, s) in self.shafts.iter().enumerate() {
+            let sv = self.spring_s(si);
             if sv <= 0.0 {
                 continue;
             }
-            if let (Some(i), Some(j)) = (local(s.a.0), local(s.b.0)) {
+            if let (Some(i), Some(j)) = (local(s.a), local(s.b)) {
                 kmat[i * nb + i] += sv;
                 kmat[j * nb + j] += sv;
                 kmat[i * nb + j] -= sv;
@@ -505,69 +623,88 @@ impl GraphSolver {
 
     /// Advances one step (see the module doc).
     pub(super) fn step(&mut self, t: &Topology, inp: &Inputs, h: f64, out: &mut Outputs) {
-        let n = t.bodies.len();
         if self.h != h {
             self.h = h;
             self.version += 1;
+            for s in &mut self.shafts {
+                s.kd = 0.25 * s.stiffness * h + 0.5 * s.damping;
+            }
         }
         if self.last_gears != inp.gears {
             self.last_gears.copy_from_slice(&inp.gears);
             self.version += 1;
         }
-        // Initial modes from the state at the start of the step.
+        // Initial modes from the state at the start of the step. `same`: the structure the
+        // last step ended on (a friction element stuck with capacity and a body pinned then
+        // are exactly the ones stuck and pinned now; directions and shaft sides carry over).
+        let mut same = self.ended_on_entry;
         self.active.clear();
-        for (fi, f) in t.frictions.iter().enumerate() {
-            let (kin, _) = inp.frictions[fi];
-            self.newly[fi] = false;
+        for (fi, &(kin, _)) in inp.frictions.iter().enumerate() {
+            let i = fx(fi);
+            self.newly[i] = false;
             if kin > 0.0 {
                 self.active.push(fi);
             }
-            self.fmode[fi] = if kin <= 0.0 {
+            let mode = if kin <= 0.0 {
                 FMode::Open
-            } else if self.locked[fi] {
+            } else if self.locked[i] {
                 FMode::Locked
             } else {
-                let slip = self.speed[f.a.0] - f.b.map_or(0.0, |b| f.ratio * self.speed[b.0]);
+                let f = &self.fric[i];
+                let slip = self.speed[bi(f.a)] - f.ratio * self.speed[bi(f.b)];
                 if slip == 0.0 {
-                    self.newly[fi] = true;
+                    self.newly[i] = true;
                     FMode::Locked
                 } else {
                     FMode::Slip(kin * sgn(slip))
                 }
             };
+            same &= (kin > 0.0 && matches!(mode, FMode::Locked)) == self.locked[i];
+            self.fmode[i] = mode;
         }
-        for k in 0..n {
-            let g = inp.ground[k];
-            self.gmode[k] = if g <= 0.0 {
+        for (k, &g) in inp.ground.iter().enumerate() {
+            let k = bi(k);
+            let w = self.speed[k];
+            let mode = if g <= 0.0 {
                 GMode::None
-            } else if self.pinned[k] || self.speed[k] == 0.0 {
+            } else if self.pinned[k] || w == 0.0 {
                 GMode::Pinned
             } else {
-                GMode::Slide(-g * sgn(self.speed[k]))
+                GMode::Slide(-g * sgn(w))
             };
+            same &= matches!(mode, GMode::Pinned) == self.pinned[k];
+            self.gmode[k] = mode;
         }
-        self.flips.iter_mut().for_each(|x| *x = 0);
+        self.flips.fill(0);
         let inv_h = 1.0 / h;
         let mut iterations = 0;
         let mut ei;
         loop {
             iterations += 1;
-            self.encode(t, inp);
-            ei = self.entry(t, inp);
-            self.solve(t, inp, ei, inv_h);
+            if iterations == 1 && same && self.cache[self.last_entry].version == self.version {
+                // The structure of the last step's end: its entry, without encoding it again.
+                self.clock += 1;
+                ei = self.last_entry;
+                self.cache[ei].used = self.clock;
+            } else {
+                self.encode(inp);
+                ei = self.entry(t, inp);
+            }
+            self.solve(inp, ei, inv_h);
             let last = iterations >= MAX_ITERATIONS;
             if !self.check(t, inp, ei, h, last) {
                 break;
             }
             if last {
                 // Out of iterations: the element limits were enforced; solve once more.
-                self.encode(t, inp);
+                self.encode(inp);
                 ei = self.entry(t, inp);
-                self.solve(t, inp, ei, inv_h);
+                self.solve(inp, ei, inv_h);
                 break;
             }
         }
         out.iterations = iterations;
+        self.ended_on_entry = true;
         self.commit(t, inp, ei, h, out);
     }
 
@@ -580,14 +717,12 @@ impl GraphSolver {
     /// is judged against its capacity on it (the next solve, with the directions right, does
     /// that).
     fn check(&mut self, t: &Topology, inp: &Inputs, ei: usize, h: f64, last: bool) -> bool {
-        let n = t.bodies.len();
-        let [og, _, ob, op] = Self::offsets(t);
+        let [og, _, ob, op] = self.offsets;
         let mut changed = false;
-        let nf = t.frictions.len();
+        let nf = self.nf;
         let entry = &self.cache[ei];
         if !last {
-            for (ci, &c) in entry.cons.iter().enumerate() {
-                let lam = self.lambda[ci];
+            for (&c, &lam) in entry.cons.iter().zip(&self.lambda) {
                 match c {
                     Con::Gear(gi) => {
                         let fwd = lam >= 0.0;
@@ -598,11 +733,11 @@ impl GraphSolver {
                         }
                     }
                     Con::Friction(fi) => {
-                        let f = &t.frictions[fi];
-                        if f.b.is_some() && f.efficiency != 1.0 {
+                        let i = fx(fi);
+                        if self.fric[i].directed {
                             let fwd = lam >= 0.0;
-                            if fwd != self.fric_fwd[fi] && self.flips[og + fi] < MAX_FLIPS {
-                                self.fric_fwd[fi] = fwd;
+                            if fwd != self.fric_fwd[i] && self.flips[og + fi] < MAX_FLIPS {
+                                self.fric_fwd[i] = fwd;
                                 self.flips[og + fi] += 1;
                                 changed = true;
                             }
@@ -611,9 +746,10 @@ impl GraphSolver {
                     Con::Pin(_) => {}
                     Con::Planet(pi) => {
                         let p = t.planetaries[pi];
+                        let (sun, carrier) = (bi(p.sun.0), bi(p.carrier.0));
                         let rel = 0.5
-                            * (self.speed[p.sun.0] - self.speed[p.carrier.0] + self.w_end[p.sun.0]
-                                - self.w_end[p.carrier.0]);
+                            * (self.speed[sun] - self.speed[carrier] + self.w_end[sun]
+                                - self.w_end[carrier]);
                         let power = lam * rel;
                         let fwd = power <= 0.0;
                         if fwd != self.planet_fwd[pi]
@@ -632,14 +768,13 @@ impl GraphSolver {
             }
         }
         // `switched` is all false here (cleared below after any switch).
-        for (ci, &c) in entry.cons.iter().enumerate() {
-            let lam = self.lambda[ci];
+        for (&c, &lam) in entry.cons.iter().zip(&self.lambda) {
             match c {
                 Con::Friction(fi) => {
-                    let f = t.frictions[fi];
+                    let i = fx(fi);
                     let (kin, st) = inp.frictions[fi];
-                    let newly = self.newly[fi];
-                    let limit = if self.locked[fi] && !newly {
+                    let newly = self.newly[i];
+                    let limit = if self.locked[i] && !newly {
                         st.max(kin)
                     } else {
                         kin
@@ -648,14 +783,14 @@ impl GraphSolver {
                         // A slip that would close within the step but cannot be held keeps
                         // its direction; a held element breaks away in the direction of the
                         // torque it was asked to carry.
-                        let start_slip =
-                            self.speed[f.a.0] - f.b.map_or(0.0, |b| f.ratio * self.speed[b.0]);
+                        let f = &self.fric[i];
+                        let start_slip = self.speed[bi(f.a)] - f.ratio * self.speed[bi(f.b)];
                         let dir = if newly && start_slip != 0.0 {
                             sgn(start_slip)
                         } else {
                             sgn(lam)
                         };
-                        self.fmode[fi] = FMode::Slip(kin * dir);
+                        self.fmode[i] = FMode::Slip(kin * dir);
                         self.switched[fi] = true;
                         changed = true;
                     }
@@ -663,7 +798,7 @@ impl GraphSolver {
                 Con::Pin(k) => {
                     let g = inp.ground[k];
                     if lam.abs() > g * (1.0 + 1e-12) {
-                        self.gmode[k] = GMode::Slide(g * sgn(lam));
+                        self.gmode[bi(k)] = GMode::Slide(g * sgn(lam));
                         self.switched[nf + k] = true;
                         changed = true;
                     }
@@ -674,46 +809,48 @@ impl GraphSolver {
         let any_switched = changed;
         if last {
             if any_switched {
-                self.switched.iter_mut().for_each(|x| *x = false);
+                self.switched.fill(false);
             }
             return changed;
         }
         for &fi in &self.active {
-            let f = &t.frictions[fi];
-            if let FMode::Slip(tq) = self.fmode[fi] {
-                let end_slip = self.w_end[f.a.0] - f.b.map_or(0.0, |b| f.ratio * self.w_end[b.0]);
-                if end_slip * sgn(tq) <= 0.0 && !self.newly[fi] && !self.switched[fi] {
-                    self.fmode[fi] = FMode::Locked;
-                    self.newly[fi] = true;
+            let i = fx(fi);
+            if let FMode::Slip(tq) = self.fmode[i] {
+                let f = &self.fric[i];
+                let end_slip = self.w_end[bi(f.a)] - f.ratio * self.w_end[bi(f.b)];
+                if end_slip * sgn(tq) <= 0.0 && !self.newly[i] && !self.switched[fi] {
+                    self.fmode[i] = FMode::Locked;
+                    self.newly[i] = true;
                     changed = true;
                 }
             }
         }
-        for k in 0..n {
-            if let GMode::Slide(tq) = self.gmode[k] {
+        for k in 0..self.n {
+            let kk = bi(k);
+            if let GMode::Slide(tq) = self.gmode[kk] {
                 // Sliding friction opposes the motion: the motion's direction is −sign(tq).
-                if self.w_end[k] * sgn(tq) >= 0.0 && !self.switched[nf + k] {
-                    self.gmode[k] = GMode::Pinned;
+                if self.w_end[kk] * sgn(tq) >= 0.0 && !self.switched[nf + k] {
+                    self.gmode[kk] = GMode::Pinned;
                     changed = true;
                 }
             }
         }
-        for (si, s) in t.springs.iter().enumerate() {
+        for (si, s) in self.shafts.iter().enumerate() {
             if s.backlash <= 0.0 || self.flips[op + si] >= MAX_FLIPS {
                 continue;
             }
-            let dw = self.speed[s.a.0] - self.speed[s.b.0];
-            let dw1 = self.w_end[s.a.0] - self.w_end[s.b.0];
+            let (a, b) = (bi(s.a), bi(s.b));
+            let dw = self.speed[a] - self.speed[b];
+            let dw1 = self.w_end[a] - self.w_end[b];
             let mid = self.twist[si] + 0.25 * h * (dw + dw1);
-            let half = 0.5 * s.backlash;
-            let torque = self.spring_t0[si] + (0.25 * s.stiffness * h + 0.5 * s.damping) * dw1;
+            let torque = self.spring_t0[si] + s.kd * dw1;
             let cur = self.spring_state[si];
             // In contact the shaft can only push: a contact whose torque would pull separates.
             let state = if cur != 0 && torque * f64::from(cur) < 0.0 {
                 0
-            } else if mid > half {
+            } else if mid > s.half {
                 1
-            } else if mid < -half {
+            } else if mid < -s.half {
                 -1
             } else {
                 0
@@ -725,107 +862,116 @@ impl GraphSolver {
             }
         }
         if any_switched {
-            self.switched.iter_mut().for_each(|x| *x = false);
+            self.switched.fill(false);
         }
         changed
     }
 
-    /// Known torques and the right-hand side, then `ω⁺ = R·r`, `λ = Λ·r` island by island.
-    fn solve(&mut self, t: &Topology, inp: &Inputs, ei: usize, inv_h: f64) {
-        let n = t.bodies.len();
-        let h = self.h;
-        for k in 0..n {
-            self.r[k] = self.inertia[k] * self.speed[k] * inv_h + inp.torque[k];
-            if let GMode::Slide(tq) = self.gmode[k] {
-                self.r[k] += tq;
+    /// Known torques and the right-hand side, then `ω⁺ = R·r`, `λ = Λ·r`.
+    fn solve(&mut self, inp: &Inputs, ei: usize, inv_h: f64) {
+        let n = self.n;
+        for (k, &tq) in inp.torque.iter().enumerate() {
+            let k = bi(k);
+            let mut rk = self.inertia[k] * self.speed[k] * inv_h + tq;
+            if let GMode::Slide(g) = self.gmode[k] {
+                rk += g;
             }
+            self.r[k] = rk;
         }
         for &fi in &self.active {
-            let f = &t.frictions[fi];
-            if let FMode::Slip(tq) = self.fmode[fi] {
-                self.r[f.a.0] -= tq;
-                if let Some(b) = f.b {
+            let i = fx(fi);
+            if let FMode::Slip(tq) = self.fmode[i] {
+                let f = &self.fric[i];
+                self.r[bi(f.a)] -= tq;
+                if !f.grounded {
                     let e = if tq >= 0.0 {
                         f.efficiency
                     } else {
                         1.0 / f.efficiency
                     };
-                    self.r[b.0] += f.ratio * e * tq;
+                    self.r[bi(f.b)] += f.ratio * e * tq;
                 }
             }
         }
-        for (i, fl) in t.fluids.iter().enumerate() {
-            let (ta, tb) = inp.fluids[i];
-            self.r[fl.a.0] += ta;
-            self.r[fl.b.0] += tb;
+        for (&(a, b), &(ta, tb)) in self.fluid_ends.iter().zip(&inp.fluids) {
+            self.r[bi(a)] += ta;
+            self.r[bi(b)] += tb;
         }
-        for (si, s) in t.springs.iter().enumerate() {
-            let t0 = if self.spring_state[si] == 0 {
+        for (((s, &st), t0out), &tw) in self
+            .shafts
+            .iter()
+            .zip(&self.spring_state)
+            .zip(self.spring_t0.iter_mut())
+            .zip(&self.twist)
+        {
+            let (a, b) = (bi(s.a), bi(s.b));
+            let t0 = if st == 0 {
                 0.0
             } else {
                 let half = if s.backlash > 0.0 {
-                    0.5 * s.backlash * f64::from(self.spring_state[si])
+                    s.half * f64::from(st)
                 } else {
                     0.0
                 };
-                let dw = self.speed[s.a.0] - self.speed[s.b.0];
-                s.stiffness * (self.twist[si] - half)
-                    + (0.25 * s.stiffness * h + 0.5 * s.damping) * dw
+                let dw = self.speed[a] - self.speed[b];
+                s.stiffness * (tw - half) + s.kd * dw
             };
-            self.spring_t0[si] = t0;
-            self.r[s.a.0] -= t0;
-            self.r[s.b.0] += t0;
+            *t0out = t0;
+            self.r[a] -= t0;
+            self.r[b] += t0;
         }
         let e = &self.cache[ei];
-        for b in &e.blocks {
-            let nb = b.bodies.len();
-            for (i, &k) in b.bodies.iter().enumerate() {
-                let row = &b.r[i * nb..(i + 1) * nb];
-                let mut acc = 0.0;
-                for (j, &kj) in b.bodies.iter().enumerate() {
-                    acc += row[j] * self.r[kj];
-                }
-                self.w_end[k] = acc;
+        let rhs = &self.r[..n];
+        let width = n.max(1);
+        for (w, row) in self.w_end[..n].iter_mut().zip(e.rm.chunks_exact(width)) {
+            let mut acc = 0.0;
+            for (a, x) in row.iter().zip(rhs) {
+                acc += a * x;
             }
-            for (ci, &c) in b.cons.iter().enumerate() {
-                let row = &b.lam[ci * nb..(ci + 1) * nb];
-                let mut acc = 0.0;
-                for (j, &kj) in b.bodies.iter().enumerate() {
-                    acc += row[j] * self.r[kj];
-                }
-                self.lambda[c] = acc;
-            }
+            *w = acc;
         }
-        // Redundant constraints carry nothing.
-        for &ci in &e.redundant {
-            self.lambda[ci] = 0.0;
+        for (l, row) in self.lambda.iter_mut().zip(e.lm.chunks_exact(width)) {
+            let mut acc = 0.0;
+            for (a, x) in row.iter().zip(rhs) {
+                acc += a * x;
+            }
+            *l = acc;
         }
     }
 
     /// Energies with mid-step speeds, then the new state.
     fn commit(&mut self, t: &Topology, inp: &Inputs, ei: usize, h: f64, out: &mut Outputs) {
-        let n = t.bodies.len();
-        let mid = |s: &Self, k: usize| 0.5 * (s.speed[k] + s.w_end[k]);
-        for k in 0..n {
-            let wm = mid(self, k);
-            out.external_work[k] = inp.torque[k] * wm * h;
-            out.ground_torque[k] = match self.gmode[k] {
+        let n = self.n;
+        // Every body's and the ground's (zero).
+        for k in 0..=n {
+            let k = bi(k);
+            self.w_mid[k] = 0.5 * (self.speed[k] + self.w_end[k]);
+        }
+        let wm = &self.w_mid;
+        // A pinned body's ground torque and work are its reaction's (below).
+        for (k, (((ew, gt), gw), &tq)) in out
+            .external_work
+            .iter_mut()
+            .zip(out.ground_torque.iter_mut())
+            .zip(out.ground_work.iter_mut())
+            .zip(&inp.torque)
+            .enumerate()
+        {
+            let k = bi(k);
+            *ew = tq * wm[k] * h;
+            *gt = match self.gmode[k] {
                 GMode::Slide(tq) => tq,
                 _ => 0.0,
             };
+            *gw = *gt * wm[k] * h;
         }
-        for g in out.gears.iter_mut() {
-            *g = (0.0, 0.0, 0.0);
-        }
-        for f in out.frictions.iter_mut() {
-            *f = (0.0, 0.0);
-        }
+        out.gears.fill((0.0, 0.0, 0.0));
+        out.frictions.fill((0.0, 0.0));
         let entry = &self.cache[ei];
-        for (ci, &c) in entry.cons.iter().enumerate() {
-            let lam = self.lambda[ci];
+        for (&c, &lam) in entry.cons.iter().zip(&self.lambda) {
             match c {
                 Con::Gear(gi) => {
-                    let s = t.gears[gi];
+                    let (a, b) = self.gear_ends[gi];
                     let g = inp.gears[gi];
                     let e = if self.gear_fwd[gi] {
                         g.efficiency
@@ -833,11 +979,14 @@ impl GraphSolver {
                         1.0 / g.efficiency
                     };
                     let tout = g.ratio * e * lam;
-                    let loss = (lam * mid(self, s.a.0) - tout * mid(self, s.b.0)) * h;
+                    let loss = (lam * wm[bi(a)] - tout * wm[bi(b)]) * h;
                     out.gears[gi] = (lam, tout, loss);
                 }
                 Con::Friction(fi) => out.frictions[fi].0 = lam,
-                Con::Pin(k) => out.ground_torque[k] = lam,
+                Con::Pin(k) => {
+                    out.ground_torque[k] = lam;
+                    out.ground_work[k] = lam * wm[bi(k)] * h;
+                }
                 Con::Planet(pi) => {
                     let p = t.planetaries[pi];
                     let e = if self.planet_fwd[pi] {
@@ -846,85 +995,92 @@ impl GraphSolver {
                         1.0 / p.efficiency
                     };
                     let tau = [lam, lam * p.k * e, -lam * (1.0 + p.k * e)];
-                    let loss = -(tau[0] * mid(self, p.sun.0)
-                        + tau[1] * mid(self, p.ring.0)
-                        + tau[2] * mid(self, p.carrier.0))
+                    let loss = -(tau[0] * wm[bi(p.sun.0)]
+                        + tau[1] * wm[bi(p.ring.0)]
+                        + tau[2] * wm[bi(p.carrier.0)])
                         * h;
                     out.planetaries[pi] = (tau, loss);
                 }
             }
         }
         for &fi in &self.active {
-            let f = &t.frictions[fi];
-            let tin = match self.fmode[fi] {
+            let i = fx(fi);
+            let f = &self.fric[i];
+            let o = &mut out.frictions[fi];
+            let tin = match self.fmode[i] {
                 FMode::Slip(tq) => tq,
-                FMode::Locked => out.frictions[fi].0,
+                FMode::Locked => o.0,
                 FMode::Open => 0.0,
             };
-            let e = if tin >= 0.0 {
-                f.efficiency
+            let loss = if f.grounded {
+                (tin * wm[bi(f.a)] - 0.0) * h
             } else {
-                1.0 / f.efficiency
+                let e = if tin >= 0.0 {
+                    f.efficiency
+                } else {
+                    1.0 / f.efficiency
+                };
+                let tout = f.ratio * e * tin;
+                (tin * wm[bi(f.a)] - tout * wm[bi(f.b)]) * h
             };
-            let tout = f.b.map_or(0.0, |_| f.ratio * e * tin);
-            let loss = (tin * mid(self, f.a.0) - f.b.map_or(0.0, |b| tout * mid(self, b.0))) * h;
-            out.frictions[fi] = (tin, loss);
+            *o = (tin, loss);
         }
-        for k in 0..n {
-            out.ground_work[k] = out.ground_torque[k] * mid(self, k) * h;
-        }
-        for (si, s) in t.springs.iter().enumerate() {
-            let (dw, dw1) = (
-                self.speed[s.a.0] - self.speed[s.b.0],
-                self.w_end[s.a.0] - self.w_end[s.b.0],
-            );
-            let tq = if self.spring_state[si] == 0 {
-                0.0
-            } else {
-                self.spring_t0[si] + (0.25 * s.stiffness * h + 0.5 * s.damping) * dw1
-            };
+        for (((s, &st), (o, tw)), &t0) in self
+            .shafts
+            .iter()
+            .zip(&self.spring_state)
+            .zip(out.springs.iter_mut().zip(self.twist.iter_mut()))
+            .zip(&self.spring_t0)
+        {
+            let (a, b) = (bi(s.a), bi(s.b));
+            let (dw, dw1) = (self.speed[a] - self.speed[b], self.w_end[a] - self.w_end[b]);
+            let tq = if st == 0 { 0.0 } else { t0 + s.kd * dw1 };
             let dwm = 0.5 * (dw + dw1);
-            let damping = if self.spring_state[si] == 0 {
+            let damping = if st == 0 {
                 0.0
             } else {
                 s.damping * dwm * dwm * h
             };
-            out.springs[si] = (tq, tq * dwm * h, damping);
-            self.twist[si] += dwm * h;
+            *o = (tq, tq * dwm * h, damping);
+            *tw += dwm * h;
         }
-        for (i, fl) in t.fluids.iter().enumerate() {
-            let (ta, tb) = inp.fluids[i];
-            out.fluids[i] = -(ta * mid(self, fl.a.0) + tb * mid(self, fl.b.0)) * h;
+        for ((o, &(a, b)), &(ta, tb)) in
+            out.fluids.iter_mut().zip(&self.fluid_ends).zip(&inp.fluids)
+        {
+            *o = -(ta * wm[bi(a)] + tb * wm[bi(b)]) * h;
         }
         // New state.
-        for fi in 0..t.frictions.len() {
-            let (kin, _) = inp.frictions[fi];
-            let locked = matches!(self.fmode[fi], FMode::Locked) && kin > 0.0;
-            self.locked[fi] = locked;
-            self.friction_state[fi] = if kin <= 0.0 {
+        for (fi, &(kin, _)) in inp.frictions.iter().enumerate() {
+            let i = fx(fi);
+            let l = matches!(self.fmode[i], FMode::Locked) && kin > 0.0;
+            self.locked[i] = l;
+            self.friction_state[i] = if kin <= 0.0 {
                 FrictionState::Open
-            } else if locked {
+            } else if l {
                 FrictionState::Locked
             } else {
                 FrictionState::Slipping
             };
         }
         for k in 0..n {
-            self.pinned[k] = self.gmode[k] == GMode::Pinned;
+            let k = bi(k);
+            self.pinned[k] = matches!(self.gmode[k], GMode::Pinned);
             self.speed[k] = self.w_end[k];
         }
         // A stuck element has exactly zero slip; rounding must not creep.
         for &fi in &self.active {
-            let f = &t.frictions[fi];
-            if self.locked[fi] {
-                match f.b {
-                    Some(b) if f.ratio == 1.0 => self.speed[f.a.0] = self.speed[b.0],
-                    None => self.speed[f.a.0] = 0.0,
-                    _ => {}
+            let i = fx(fi);
+            if self.locked[i] {
+                let f = &self.fric[i];
+                if f.grounded {
+                    self.speed[bi(f.a)] = 0.0;
+                } else if f.ratio == 1.0 {
+                    self.speed[bi(f.a)] = self.speed[bi(f.b)];
                 }
             }
         }
         for k in 0..n {
+            let k = bi(k);
             if self.pinned[k] {
                 self.speed[k] = 0.0;
             }

@@ -140,6 +140,20 @@ impl Topology {
                 "at least one body",
             ));
         }
+        if n >= graph::BODY_SLOTS {
+            return Err(CoreError::param(
+                "drivetrain",
+                format!("{n} bodies"),
+                format!("at most {} bodies", graph::BODY_SLOTS - 1),
+            ));
+        }
+        if self.frictions.len() > graph::FRICTION_SLOTS {
+            return Err(CoreError::param(
+                "drivetrain",
+                format!("{} friction elements", self.frictions.len()),
+                format!("at most {}", graph::FRICTION_SLOTS),
+            ));
+        }
         for (name, j) in &self.bodies {
             if !(j.is_finite() && *j > 0.0) {
                 return Err(CoreError::param(
@@ -497,7 +511,10 @@ impl Drivetrain {
                     self.speed[k] = line.speed(k);
                 }
             }
-            Solver::Graph(g) => self.speed.copy_from_slice(&g.speed),
+            Solver::Graph(g) => {
+                let n = self.speed.len();
+                self.speed.copy_from_slice(&g.speed[..n]);
+            }
         }
     }
     /// Sets a body's speed (initial conditions; events go through [`Drivetrain::engage`]).
@@ -535,7 +552,7 @@ impl Drivetrain {
     pub fn spring_energy(&self) -> f64 {
         match &self.solver {
             Solver::Chain3 { .. } => 0.0,
-            Solver::Graph(g) => g.spring_energy(&self.topology),
+            Solver::Graph(g) => g.spring_energy(),
         }
     }
     /// Twist of compliant shaft `s`, rad.
