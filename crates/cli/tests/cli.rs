@@ -287,7 +287,7 @@ fn refused(cmd: &[&str], name: &str, text: &str, needles: &[&str]) {
 #[test]
 fn bad_vehicle_files_name_file_line_and_field() {
     let check = ["check"];
-    let cases: [(&str, (&str, &str), &[&str]); 5] = [
+    let cases: [(&str, (&str, &str), &[&str]); 6] = [
         (
             "typo.toml",
             ("cda_m2 = 5.6", "cdaa_m2 = 5.6"),
@@ -315,6 +315,14 @@ fn bad_vehicle_files_name_file_line_and_field() {
             "range.toml",
             ("mass_kg = 14000.0", "mass_kg = -5.0"),
             &["chassis.mass_kg = -5", "expected"],
+        ),
+        (
+            "vacc.toml",
+            (
+                "[driver]\n",
+                "[driver]\naccel_limits = [[0.0, 1.0, -1.0], [50.0, 0.6, 0.5]]\n",
+            ),
+            &["driver.accel_limits row 2", "dec 0.5", "a deceleration < 0"],
         ),
     ];
     for (name, (from, to), needles) in cases {
@@ -680,6 +688,73 @@ fn example_scenario_files_run() {
     );
     let e = stderr_of(&["run", "--scenario-file", &bad]);
     assert!(e.contains("bad.toml") && e.contains("speed_kph"), "{e}");
+}
+
+/// The coach plans its missions with its job's own acceleration limits (`Coach.vacc`, carried
+/// into the preset by the import): its target speed rises faster than VECTO's truck limits
+/// allow (1 m/s²) where the coach's table allows it, and never faster than the table.
+#[test]
+fn the_coach_plans_with_its_own_acceleration_limits() {
+    let dir = tempfile::tempdir().unwrap();
+    let vacc = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/vecto-source/generic/24t Coach/Coach.vacc"),
+    )
+    .unwrap();
+    let table: Vec<(f64, f64)> = String::from_utf8_lossy(&vacc)
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let c: Vec<f64> = l.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            (c[0] / 3.6, c[1])
+        })
+        .collect();
+    let a_max = |v: f64| {
+        let i = table
+            .partition_point(|r| r.0 <= v)
+            .clamp(1, table.len() - 1);
+        let (a, b) = (table[i - 1], table[i]);
+        let t = ((v - a.0) / (b.0 - a.0)).clamp(0.0, 1.0);
+        a.1 + t * (b.1 - a.1)
+    };
+    let out = dir.path().join("coach");
+    let (s, _) = run_json(
+        &out,
+        &[
+            "--vehicle",
+            "coach-24t",
+            "--mission",
+            "coach",
+            "--mode",
+            "energy",
+        ],
+    );
+    assert_eq!(s["mission"]["completed"], true);
+    let mut rd = csv::Reader::from_path(out.join("timeseries.csv")).unwrap();
+    let head = rd.headers().unwrap().clone();
+    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    let (tc, vc) = (col("time_s"), col("Cycle_TargetSpeed_kmh"));
+    let rows: Vec<(f64, f64)> = rd
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            (r[tc].parse().unwrap(), r[vc].parse::<f64>().unwrap() / 3.6)
+        })
+        .collect();
+    let mut fastest: f64 = 0.0;
+    for w in rows.windows(2) {
+        let a = (w[1].1 - w[0].1) / (w[1].0 - w[0].0);
+        assert!(
+            a <= a_max(w[0].1) + 1e-6,
+            "t = {} s: {a} m/s² above the coach's {} at {} m/s",
+            w[0].0,
+            a_max(w[0].1),
+            w[0].1
+        );
+        fastest = fastest.max(a);
+    }
+    assert!(fastest > 1.2, "fastest planned rise {fastest} m/s²");
 }
 
 fn generic_job(dir: &str, job: &str) -> String {

@@ -60,6 +60,12 @@ pub struct DriverParams {
     /// Clutch engagement starts at this engine speed at full accelerator (a harder launch
     /// lets the engine rev to where it has torque), rpm.
     pub clutch_engage_start_full_pedal_rpm: f64,
+    /// On distance-based missions, the largest acceleration and deceleration the driver
+    /// plans with over speed: rows of (speed km/h, acceleration m/s² > 0, deceleration
+    /// m/s² < 0), a VECTO `.vacc` table (a job's own is read by the VECTO import). Absent:
+    /// VECTO's declaration truck limits (`Truck.vacc`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_limits: Option<Vec<(f64, f64, f64)>>,
 }
 
 impl DriverParams {
@@ -78,6 +84,7 @@ impl DriverParams {
             clutch_engage_start_rpm: idle_rpm + 50.0,
             clutch_engage_full_rpm: idle_rpm + full_above_idle_rpm,
             clutch_engage_start_full_pedal_rpm: start_full_pedal_rpm,
+            accel_limits: None,
         }
     }
 

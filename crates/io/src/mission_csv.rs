@@ -95,6 +95,13 @@ pub fn load_mission(name_or_path: &str) -> Result<Mission, IoError> {
 
 /// Parses a `.vacc` file (a header line, then `speed km/h, acc m/s², dec m/s²`).
 pub fn parse_vacc(text: &str, source_name: &str) -> Result<AccelLimits, IoError> {
+    let rows = parse_vacc_rows(text, source_name)?;
+    AccelLimits::from_rows(source_name, &rows)
+        .map_err(|e| IoError::content(source_name, e.to_string()))
+}
+
+/// The rows of a `.vacc` file, checked as [`parse_vacc`] checks them.
+pub fn parse_vacc_rows(text: &str, source_name: &str) -> Result<Vec<(f64, f64, f64)>, IoError> {
     let mut rows = Vec::new();
     for (k, line) in text.lines().enumerate().skip(1) {
         if line.trim().is_empty() {
@@ -127,7 +134,8 @@ pub fn parse_vacc(text: &str, source_name: &str) -> Result<AccelLimits, IoError>
         rows.push((num(0)?, num(1)?, num(2)?));
     }
     AccelLimits::from_rows(source_name, &rows)
-        .map_err(|e| IoError::content(source_name, e.to_string()))
+        .map_err(|e| IoError::content(source_name, e.to_string()))?;
+    Ok(rows)
 }
 
 /// VECTO's declaration truck acceleration limits (embedded `Truck.vacc`).

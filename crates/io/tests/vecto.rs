@@ -453,3 +453,27 @@ mod mutated {
         }
     }
 }
+
+/// An engineering job's own `.vacc` becomes the driver's acceleration limits on missions
+/// (every row, as written); a broken one is refused with the file and the line.
+#[test]
+fn the_jobs_vacc_becomes_the_drivers_limits() {
+    let (d, j) = ("24t Coach", "24t Coach.vecto");
+    let imp = import_job(&generic(d).join(j), &opts("coach", "c")).unwrap();
+    let rows = imp.params.driver.accel_limits.clone().unwrap();
+    assert_eq!(rows.len(), 25);
+    assert_eq!(rows[0], (0.0, 1.01570922360353, -0.231742702878269));
+    assert_eq!(rows[24], (120.0, 0.2, -0.102997621205622));
+    assert!(imp.notes.iter().any(|n| n.contains("Coach.vacc")));
+    let e = import_broken(d, j, "Coach.vacc", |t| {
+        t.replace("5,1.38546581120225,", "5,fast,")
+    });
+    assert!(
+        e.contains("Coach.vacc") && e.contains("line 3") && e.contains("fast"),
+        "{e}"
+    );
+    let e = import_broken(d, j, "Coach.vacc", |t| {
+        t.replace("10,1.34993329755465,-0.565404125020508", "10,1.3,0.5")
+    });
+    assert!(e.contains("Coach.vacc") && e.contains("row 3"), "{e}");
+}

@@ -8,6 +8,7 @@ use drivelab_io::{cycle_csv, mission_csv, time_table};
 use drivelab_scenarios::{
     coastdown, cruise, gradeability, scripted, stall, wot, Outcome, SCENARIOS,
 };
+use drivelab_sim::mission::AccelLimits;
 use drivelab_sim::{RunConfig, RunResult, Simulation, VehicleParams};
 
 use crate::RunRequest;
@@ -241,7 +242,7 @@ pub fn drive(
 ) -> Result<(Simulation, Reference), Box<dyn std::error::Error>> {
     if let Some(m) = a.mission.as_deref() {
         let mission = mission_csv::load_mission(m)?;
-        let limits = mission_csv::truck_accel_limits()?;
+        let limits = AccelLimits::of_driver(&params.driver, mission_csv::truck_accel_limits()?)?;
         let reference = Reference::Mission {
             name: mission.name.clone(),
             km: mission.length() / 1000.0,
@@ -318,7 +319,7 @@ pub fn run_energy(
     let started = Instant::now();
     if let Some(m) = a.mission.as_deref() {
         let mission = mission_csv::load_mission(m)?;
-        let limits = mission_csv::truck_accel_limits()?;
+        let limits = AccelLimits::of_driver(&params.driver, mission_csv::truck_accel_limits()?)?;
         let (name, km, stops) = (
             mission.name.clone(),
             mission.length() / 1000.0,

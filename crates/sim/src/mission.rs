@@ -89,6 +89,18 @@ impl AccelLimits {
         )?;
         Ok(Self { accel, decel })
     }
+
+    /// The limits a vehicle's driver plans with: its own table (`driver.accel_limits`), or
+    /// `default` where it has none.
+    pub fn of_driver(
+        driver: &drivelab_controls::driver::DriverParams,
+        default: Self,
+    ) -> Result<Self, CoreError> {
+        match &driver.accel_limits {
+            Some(rows) => Self::from_rows("driver.accel_limits", rows),
+            None => Ok(default),
+        }
+    }
 }
 
 impl Mission {

@@ -566,6 +566,9 @@ impl Vehicle {
         };
         let mut controllers: Vec<Box<dyn Controller>> =
             vec![Box::new(p.driver.build()?), shift, Box::new(p.ecu.build()?)];
+        if let Some(rows) = &p.driver.accel_limits {
+            crate::mission::AccelLimits::from_rows("driver.accel_limits", rows)?;
+        }
         if hybrid {
             if let Some(hcu) = hybrid_controller(p)? {
                 controllers.push(Box::new(hcu));

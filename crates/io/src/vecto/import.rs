@@ -140,6 +140,31 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
         }
     )];
 
+    // The driver's acceleration limits: an engineering job's own `.vacc` (a declaration job
+    // drives with the declaration limits, as VECTO does).
+    let accel_limits = match job.vacc.as_deref().and_then(|n| file_ref(dir, n)) {
+        Some(p) if !job.saved_in_decl_mode => {
+            let rows = crate::mission_csv::parse_vacc_rows(
+                &json::read_text(&p)?,
+                &p.display().to_string(),
+            )?;
+            notes.push(format!(
+                "driver: acceleration limits on missions from the job's {} ({} rows)",
+                p.file_name().and_then(|s| s.to_str()).unwrap_or("VACC"),
+                rows.len()
+            ));
+            Some(rows)
+        }
+        Some(_) => {
+            notes.push(
+                "driver: the job's VACC left out (declaration mode: VECTO's declaration limits)"
+                    .into(),
+            );
+            None
+        }
+        None => None,
+    };
+
     // Engine.
     let eng_dir = eng_path.parent().unwrap_or(dir);
     let fld_path = file_ref(eng_dir, &eng.full_load_curve).ok_or_else(|| {
@@ -751,7 +776,10 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             co2_kg_per_kg: 3.13,
             lower_heating_value_mj_per_kg: 42.7,
         },
-        driver: DriverParams::imported(eng.idling_speed, 450.0, clutch_start_full),
+        driver: DriverParams {
+            accel_limits,
+            ..DriverParams::imported(eng.idling_speed, 450.0, clutch_start_full)
+        },
         ecu: EcuParams {
             rate_hz: 100.0,
             idle_speed_rpm: eng.idling_speed,
