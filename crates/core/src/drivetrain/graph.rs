@@ -61,6 +61,12 @@ const CACHE: usize = 6;
 pub(super) const BODY_SLOTS: usize = 64;
 /// Slots of the per-friction-element arrays (the most friction elements a drivetrain has).
 pub(super) const FRICTION_SLOTS: usize = 64;
+/// The most gears and the most planetary sets a drivetrain has.
+pub(super) const GEAR_SLOTS: usize = 64;
+pub(super) const PLANET_SLOTS: usize = 64;
+/// Slots of the constraint reactions: every gear, friction element, body and planetary set
+/// at once fits (64 + 64 + 63 + 64 < 256).
+const CON_SLOTS: usize = 256;
 
 /// A body index masked to the slots (a power of two: no bounds check; indices are checked
 /// against the counts once, in [`Topology::validate`]).
@@ -73,6 +79,18 @@ fn bi(i: usize) -> usize {
 #[inline(always)]
 fn fx(i: usize) -> usize {
     i & (FRICTION_SLOTS - 1)
+}
+
+/// A constraint's row masked to the reaction slots.
+#[inline(always)]
+fn cx(i: usize) -> usize {
+    i & (CON_SLOTS - 1)
+}
+
+/// A gear's (or planetary set's) index masked to its slots.
+#[inline(always)]
+fn gx(i: usize) -> usize {
+    i & (GEAR_SLOTS - 1)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -153,6 +171,11 @@ struct Entry {
     lm: Vec<f64>,
     /// Last use (for the least-recently-used replacement).
     used: u64,
+    /// The constraints by kind, in the order of `cons`: (row of `Λ`, index of the item).
+    gear_rows: Vec<(usize, usize)>,
+    fric_rows: Vec<(usize, usize)>,
+    pin_rows: Vec<(usize, usize)>,
+    planet_rows: Vec<(usize, usize)>,
 }
 
 /// State and scratch of the general solver.
@@ -176,9 +199,9 @@ pub struct GraphSolver {
     /// Offsets of the items in the structure vector ([`GraphSolver::encode`]).
     offsets: [usize; 4],
     locked: [bool; FRICTION_SLOTS],
-    gear_fwd: Vec<bool>,
+    gear_fwd: [bool; GEAR_SLOTS],
     fric_fwd: [bool; FRICTION_SLOTS],
-    planet_fwd: Vec<bool>,
+    planet_fwd: [bool; PLANET_SLOTS],
     spring_state: Vec<i8>,
     version: u64,
     h: f64,
@@ -190,7 +213,13 @@ pub struct GraphSolver {
     /// Stuck within this step (not re-stuck after a break in the same step).
     newly: [bool; FRICTION_SLOTS],
     gmode: [GMode; BODY_SLOTS],
+    /// The bodies with ground friction this step, `ng` of them (every other body's ground
+    /// mode is `None` and it is not pinned).
+    gact: [usize; BODY_SLOTS],
+    ng: usize,
     flips: Vec<u8>,
+    /// Whether an element switched within this step (its `flips` are cleared at the next).
+    flipped: bool,
     /// Switched by the current check's constraint pass (friction elements, then bodies): an
     /// element that just broke away or unpinned is not judged again on the speeds of the
     /// solve that held it.
@@ -198,8 +227,10 @@ pub struct GraphSolver {
     /// The modes packed two bits an item ([`GraphSolver::encode`]): a cache probe compares a
     /// word or two.
     structure: Vec<u64>,
-    /// Friction elements with capacity this step (the others are open and stay open).
-    active: Vec<usize>,
+    /// Friction elements with capacity this step, `na` of them (the others are open and
+    /// stay open).
+    active: [usize; FRICTION_SLOTS],
+    na: usize,
     /// The entry the last step ended on (looked at first).
     last_entry: usize,
     /// Whether `structure` and `last_entry` describe the modes the last step ended with
@@ -211,7 +242,8 @@ pub struct GraphSolver {
     w_end: [f64; BODY_SLOTS],
     /// Mid-step speeds (the energies' speeds), filled by the commit.
     w_mid: [f64; BODY_SLOTS],
-    lambda: Vec<f64>,
+    /// Each constraint's reaction, by its row in the structure.
+    lambda: [f64; CON_SLOTS],
     spring_t0: Vec<f64>,
 }
 
@@ -265,9 +297,9 @@ impl GraphSolver {
             fluid_ends: t.fluids.iter().map(|f| (f.a.0, f.b.0)).collect(),
             offsets: [g, f, b, p],
             locked: [false; FRICTION_SLOTS],
-            gear_fwd: vec![true; t.gears.len()],
+            gear_fwd: [true; GEAR_SLOTS],
             fric_fwd: [true; FRICTION_SLOTS],
-            planet_fwd: vec![true; t.planetaries.len()],
+            planet_fwd: [true; PLANET_SLOTS],
             spring_state: t
                 .springs
                 .iter()
@@ -281,16 +313,20 @@ impl GraphSolver {
             fmode: [FMode::Open; FRICTION_SLOTS],
             newly: [false; FRICTION_SLOTS],
             gmode: [GMode::None; BODY_SLOTS],
+            gact: [0; BODY_SLOTS],
+            ng: 0,
             flips: vec![0; items],
+            flipped: false,
             switched: vec![false; t.frictions.len() + n],
             structure: vec![0; items.div_ceil(32).max(1)],
-            active: Vec::with_capacity(t.frictions.len()),
+            active: [0; FRICTION_SLOTS],
+            na: 0,
             last_entry: 0,
             ended_on_entry: false,
             r: [0.0; BODY_SLOTS],
             w_end: [0.0; BODY_SLOTS],
             w_mid: [0.0; BODY_SLOTS],
-            lambda: vec![0.0; t.gears.len() + t.frictions.len() + n + t.planetaries.len()],
+            lambda: [0.0; CON_SLOTS],
             spring_t0: vec![0.0; t.springs.len()],
         }
     }
@@ -344,17 +380,17 @@ impl GraphSolver {
                 put(w, gi, if fwd { 1 } else { 2 });
             }
         }
-        for &fi in &self.active {
+        for &fi in &self.active[..self.na] {
             if matches!(self.fmode[fi], FMode::Locked) {
                 put(w, og + fi, if self.fric_fwd[fi] { 1 } else { 2 });
             }
         }
-        for (k, m) in self.gmode[..self.n].iter().enumerate() {
-            if matches!(m, GMode::Pinned) {
+        for &k in &self.gact[..self.ng] {
+            if matches!(self.gmode[bi(k)], GMode::Pinned) {
                 put(w, of + k, 1);
             }
         }
-        for (pi, &fwd) in self.planet_fwd.iter().enumerate() {
+        for (pi, &fwd) in self.planet_fwd[..op - ob].iter().enumerate() {
             put(w, ob + pi, if fwd { 1 } else { 2 });
         }
         for (si, &st) in self.spring_state.iter().enumerate() {
@@ -546,6 +582,17 @@ impl GraphSolver {
                 }
             }
         }
+        let mut rows: [Vec<(usize, usize)>; 4] = Default::default();
+        for (ci, &c) in cons.iter().enumerate() {
+            let (kind, item) = match c {
+                Con::Gear(gi) => (0, gi),
+                Con::Friction(fi) => (1, fi),
+                Con::Pin(k) => (2, k),
+                Con::Planet(pi) => (3, pi),
+            };
+            rows[kind].push((ci, item));
+        }
+        let [gear_rows, fric_rows, pin_rows, planet_rows] = rows;
         Entry {
             structure: self.structure.clone(),
             version: self.version,
@@ -553,6 +600,10 @@ impl GraphSolver {
             rm,
             lm,
             used: self.clock,
+            gear_rows,
+            fric_rows,
+            pin_rows,
+            planet_rows,
         }
     }
 
@@ -633,21 +684,34 @@ impl GraphSolver {
         if self.last_gears != inp.gears {
             self.last_gears.copy_from_slice(&inp.gears);
             self.version += 1;
+            // A gear out of mesh carries nothing (engaged ones are written by the commit).
+            for (o, g) in out.gears.iter_mut().zip(&inp.gears) {
+                if !g.engaged {
+                    *o = (0.0, 0.0, 0.0);
+                }
+            }
         }
         // Initial modes from the state at the start of the step. `same`: the structure the
         // last step ended on (a friction element stuck with capacity and a body pinned then
         // are exactly the ones stuck and pinned now; directions and shaft sides carry over).
         let mut same = self.ended_on_entry;
-        self.active.clear();
+        self.na = 0;
         for (fi, &(kin, _)) in inp.frictions.iter().enumerate() {
             let i = fx(fi);
             self.newly[i] = false;
-            if kin > 0.0 {
-                self.active.push(fi);
+            if kin <= 0.0 {
+                // Open for the whole step (its new state, set now: nothing reads it before
+                // the step ends).
+                same &= !self.locked[i];
+                self.locked[i] = false;
+                self.friction_state[i] = FrictionState::Open;
+                self.fmode[i] = FMode::Open;
+                out.frictions[fi] = (0.0, 0.0);
+                continue;
             }
-            let mode = if kin <= 0.0 {
-                FMode::Open
-            } else if self.locked[i] {
+            self.active[fx(self.na)] = fi;
+            self.na += 1;
+            let mode = if self.locked[i] {
                 FMode::Locked
             } else {
                 let f = &self.fric[i];
@@ -659,23 +723,41 @@ impl GraphSolver {
                     FMode::Slip(kin * sgn(slip))
                 }
             };
-            same &= (kin > 0.0 && matches!(mode, FMode::Locked)) == self.locked[i];
+            same &= matches!(mode, FMode::Locked) == self.locked[i];
             self.fmode[i] = mode;
         }
+        // Only bodies with ground friction have a ground mode; one pinned at the last step's
+        // end that has none now is no longer pinned (and the structure changed).
+        for &k in &self.gact[..self.ng] {
+            self.gmode[bi(k)] = GMode::None;
+            out.ground_torque[k] = 0.0;
+            out.ground_work[k] = 0.0;
+        }
+        self.ng = 0;
         for (k, &g) in inp.ground.iter().enumerate() {
             let k = bi(k);
+            if g <= 0.0 {
+                if self.pinned[k] {
+                    self.pinned[k] = false;
+                    same = false;
+                }
+                continue;
+            }
             let w = self.speed[k];
-            let mode = if g <= 0.0 {
-                GMode::None
-            } else if self.pinned[k] || w == 0.0 {
+            let mode = if self.pinned[k] || w == 0.0 {
                 GMode::Pinned
             } else {
                 GMode::Slide(-g * sgn(w))
             };
             same &= matches!(mode, GMode::Pinned) == self.pinned[k];
             self.gmode[k] = mode;
+            self.gact[bi(self.ng)] = k;
+            self.ng += 1;
         }
-        self.flips.fill(0);
+        if self.flipped {
+            self.flips.fill(0);
+            self.flipped = false;
+        }
         let inv_h = 1.0 / h;
         let mut iterations = 0;
         let mut ei;
@@ -721,46 +803,47 @@ impl GraphSolver {
         let mut changed = false;
         let nf = self.nf;
         let entry = &self.cache[ei];
+        let lambda = &self.lambda;
         if !last {
-            for (&c, &lam) in entry.cons.iter().zip(&self.lambda) {
-                match c {
-                    Con::Gear(gi) => {
-                        let fwd = lam >= 0.0;
-                        if fwd != self.gear_fwd[gi] && self.flips[gi] < MAX_FLIPS {
-                            self.gear_fwd[gi] = fwd;
-                            self.flips[gi] += 1;
-                            changed = true;
-                        }
+            for &(row, gi) in &entry.gear_rows {
+                let gi = gx(gi);
+                let fwd = lambda[cx(row)] >= 0.0;
+                if fwd != self.gear_fwd[gi] && self.flips[gi] < MAX_FLIPS {
+                    self.gear_fwd[gi] = fwd;
+                    self.flips[gi] += 1;
+                    self.flipped = true;
+                    changed = true;
+                }
+            }
+            for &(row, fi) in &entry.fric_rows {
+                let i = fx(fi);
+                if self.fric[i].directed {
+                    let fwd = lambda[cx(row)] >= 0.0;
+                    if fwd != self.fric_fwd[i] && self.flips[og + fi] < MAX_FLIPS {
+                        self.fric_fwd[i] = fwd;
+                        self.flips[og + fi] += 1;
+                        self.flipped = true;
+                        changed = true;
                     }
-                    Con::Friction(fi) => {
-                        let i = fx(fi);
-                        if self.fric[i].directed {
-                            let fwd = lam >= 0.0;
-                            if fwd != self.fric_fwd[i] && self.flips[og + fi] < MAX_FLIPS {
-                                self.fric_fwd[i] = fwd;
-                                self.flips[og + fi] += 1;
-                                changed = true;
-                            }
-                        }
-                    }
-                    Con::Pin(_) => {}
-                    Con::Planet(pi) => {
-                        let p = t.planetaries[pi];
-                        let (sun, carrier) = (bi(p.sun.0), bi(p.carrier.0));
-                        let rel = 0.5
-                            * (self.speed[sun] - self.speed[carrier] + self.w_end[sun]
-                                - self.w_end[carrier]);
-                        let power = lam * rel;
-                        let fwd = power <= 0.0;
-                        if fwd != self.planet_fwd[pi]
-                            && power.abs() > 1e-9
-                            && self.flips[ob + pi] < MAX_FLIPS
-                        {
-                            self.planet_fwd[pi] = fwd;
-                            self.flips[ob + pi] += 1;
-                            changed = true;
-                        }
-                    }
+                }
+            }
+            for &(row, pi) in &entry.planet_rows {
+                let p = t.planetaries[pi];
+                let (sun, carrier) = (bi(p.sun.0), bi(p.carrier.0));
+                let rel = 0.5
+                    * (self.speed[sun] - self.speed[carrier] + self.w_end[sun]
+                        - self.w_end[carrier]);
+                let power = lambda[cx(row)] * rel;
+                let fwd = power <= 0.0;
+                let pi = gx(pi);
+                if fwd != self.planet_fwd[pi]
+                    && power.abs() > 1e-9
+                    && self.flips[ob + pi] < MAX_FLIPS
+                {
+                    self.planet_fwd[pi] = fwd;
+                    self.flips[ob + pi] += 1;
+                    self.flipped = true;
+                    changed = true;
                 }
             }
             if changed {
@@ -768,42 +851,39 @@ impl GraphSolver {
             }
         }
         // `switched` is all false here (cleared below after any switch).
-        for (&c, &lam) in entry.cons.iter().zip(&self.lambda) {
-            match c {
-                Con::Friction(fi) => {
-                    let i = fx(fi);
-                    let (kin, st) = inp.frictions[fi];
-                    let newly = self.newly[i];
-                    let limit = if self.locked[i] && !newly {
-                        st.max(kin)
-                    } else {
-                        kin
-                    };
-                    if lam.abs() > limit * (1.0 + 1e-12) {
-                        // A slip that would close within the step but cannot be held keeps
-                        // its direction; a held element breaks away in the direction of the
-                        // torque it was asked to carry.
-                        let f = &self.fric[i];
-                        let start_slip = self.speed[bi(f.a)] - f.ratio * self.speed[bi(f.b)];
-                        let dir = if newly && start_slip != 0.0 {
-                            sgn(start_slip)
-                        } else {
-                            sgn(lam)
-                        };
-                        self.fmode[i] = FMode::Slip(kin * dir);
-                        self.switched[fi] = true;
-                        changed = true;
-                    }
-                }
-                Con::Pin(k) => {
-                    let g = inp.ground[k];
-                    if lam.abs() > g * (1.0 + 1e-12) {
-                        self.gmode[bi(k)] = GMode::Slide(g * sgn(lam));
-                        self.switched[nf + k] = true;
-                        changed = true;
-                    }
-                }
-                Con::Gear(_) | Con::Planet(_) => {}
+        for &(row, fi) in &entry.fric_rows {
+            let lam = lambda[cx(row)];
+            let i = fx(fi);
+            let (kin, st) = inp.frictions[fi];
+            let newly = self.newly[i];
+            let limit = if self.locked[i] && !newly {
+                st.max(kin)
+            } else {
+                kin
+            };
+            if lam.abs() > limit * (1.0 + 1e-12) {
+                // A slip that would close within the step but cannot be held keeps
+                // its direction; a held element breaks away in the direction of the
+                // torque it was asked to carry.
+                let f = &self.fric[i];
+                let start_slip = self.speed[bi(f.a)] - f.ratio * self.speed[bi(f.b)];
+                let dir = if newly && start_slip != 0.0 {
+                    sgn(start_slip)
+                } else {
+                    sgn(lam)
+                };
+                self.fmode[i] = FMode::Slip(kin * dir);
+                self.switched[fi] = true;
+                changed = true;
+            }
+        }
+        for &(row, k) in &entry.pin_rows {
+            let lam = lambda[cx(row)];
+            let g = inp.ground[k];
+            if lam.abs() > g * (1.0 + 1e-12) {
+                self.gmode[bi(k)] = GMode::Slide(g * sgn(lam));
+                self.switched[nf + k] = true;
+                changed = true;
             }
         }
         let any_switched = changed;
@@ -813,7 +893,7 @@ impl GraphSolver {
             }
             return changed;
         }
-        for &fi in &self.active {
+        for &fi in &self.active[..self.na] {
             let i = fx(fi);
             if let FMode::Slip(tq) = self.fmode[i] {
                 let f = &self.fric[i];
@@ -825,7 +905,7 @@ impl GraphSolver {
                 }
             }
         }
-        for k in 0..self.n {
+        for &k in &self.gact[..self.ng] {
             let kk = bi(k);
             if let GMode::Slide(tq) = self.gmode[kk] {
                 // Sliding friction opposes the motion: the motion's direction is −sign(tq).
@@ -858,6 +938,7 @@ impl GraphSolver {
             if state != cur {
                 self.spring_state[si] = state;
                 self.flips[op + si] += 1;
+                self.flipped = true;
                 changed = true;
             }
         }
@@ -872,13 +953,15 @@ impl GraphSolver {
         let n = self.n;
         for (k, &tq) in inp.torque.iter().enumerate() {
             let k = bi(k);
-            let mut rk = self.inertia[k] * self.speed[k] * inv_h + tq;
-            if let GMode::Slide(g) = self.gmode[k] {
-                rk += g;
-            }
-            self.r[k] = rk;
+            self.r[k] = self.inertia[k] * self.speed[k] * inv_h + tq;
         }
-        for &fi in &self.active {
+        for &k in &self.gact[..self.ng] {
+            let k = bi(k);
+            if let GMode::Slide(g) = self.gmode[k] {
+                self.r[k] += g;
+            }
+        }
+        for &fi in &self.active[..self.na] {
             let i = fx(fi);
             if let FMode::Slip(tq) = self.fmode[i] {
                 let f = &self.fric[i];
@@ -897,120 +980,142 @@ impl GraphSolver {
             self.r[bi(a)] += ta;
             self.r[bi(b)] += tb;
         }
-        for (((s, &st), t0out), &tw) in self
-            .shafts
-            .iter()
-            .zip(&self.spring_state)
-            .zip(self.spring_t0.iter_mut())
-            .zip(&self.twist)
-        {
-            let (a, b) = (bi(s.a), bi(s.b));
-            let t0 = if st == 0 {
-                0.0
-            } else {
-                let half = if s.backlash > 0.0 {
-                    s.half * f64::from(st)
-                } else {
+        if !self.shafts.is_empty() {
+            for (((s, &st), t0out), &tw) in self
+                .shafts
+                .iter()
+                .zip(&self.spring_state)
+                .zip(self.spring_t0.iter_mut())
+                .zip(&self.twist)
+            {
+                let (a, b) = (bi(s.a), bi(s.b));
+                let t0 = if st == 0 {
                     0.0
+                } else {
+                    let half = if s.backlash > 0.0 {
+                        s.half * f64::from(st)
+                    } else {
+                        0.0
+                    };
+                    let dw = self.speed[a] - self.speed[b];
+                    s.stiffness * (tw - half) + s.kd * dw
                 };
-                let dw = self.speed[a] - self.speed[b];
-                s.stiffness * (tw - half) + s.kd * dw
-            };
-            *t0out = t0;
-            self.r[a] -= t0;
-            self.r[b] += t0;
+                *t0out = t0;
+                self.r[a] -= t0;
+                self.r[b] += t0;
+            }
         }
         let e = &self.cache[ei];
         let rhs = &self.r[..n];
-        let width = n.max(1);
-        for (w, row) in self.w_end[..n].iter_mut().zip(e.rm.chunks_exact(width)) {
-            let mut acc = 0.0;
-            for (a, x) in row.iter().zip(rhs) {
-                acc += a * x;
-            }
-            *w = acc;
-        }
-        for (l, row) in self.lambda.iter_mut().zip(e.lm.chunks_exact(width)) {
-            let mut acc = 0.0;
-            for (a, x) in row.iter().zip(rhs) {
-                acc += a * x;
-            }
-            *l = acc;
-        }
+        mat_vec(&e.rm, rhs, &mut self.w_end[..n]);
+        mat_vec(&e.lm, rhs, &mut self.lambda[..e.cons.len()]);
     }
 
     /// Energies with mid-step speeds, then the new state.
     fn commit(&mut self, t: &Topology, inp: &Inputs, ei: usize, h: f64, out: &mut Outputs) {
         let n = self.n;
         // Every body's and the ground's (zero).
-        for k in 0..=n {
+        for (k, (ew, &tq)) in out.external_work.iter_mut().zip(&inp.torque).enumerate() {
             let k = bi(k);
-            self.w_mid[k] = 0.5 * (self.speed[k] + self.w_end[k]);
+            let w = 0.5 * (self.speed[k] + self.w_end[k]);
+            self.w_mid[k] = w;
+            *ew = tq * w * h;
         }
+        self.w_mid[bi(n)] = 0.5 * (self.speed[bi(n)] + self.w_end[bi(n)]);
         let wm = &self.w_mid;
-        // A pinned body's ground torque and work are its reaction's (below).
-        for (k, (((ew, gt), gw), &tq)) in out
-            .external_work
-            .iter_mut()
-            .zip(out.ground_torque.iter_mut())
-            .zip(out.ground_work.iter_mut())
-            .zip(&inp.torque)
-            .enumerate()
-        {
-            let k = bi(k);
-            *ew = tq * wm[k] * h;
-            *gt = match self.gmode[k] {
-                GMode::Slide(tq) => tq,
-                _ => 0.0,
-            };
-            *gw = *gt * wm[k] * h;
-        }
-        out.gears.fill((0.0, 0.0, 0.0));
-        out.frictions.fill((0.0, 0.0));
-        let entry = &self.cache[ei];
-        for (&c, &lam) in entry.cons.iter().zip(&self.lambda) {
-            match c {
-                Con::Gear(gi) => {
-                    let (a, b) = self.gear_ends[gi];
-                    let g = inp.gears[gi];
-                    let e = if self.gear_fwd[gi] {
-                        g.efficiency
-                    } else {
-                        1.0 / g.efficiency
-                    };
-                    let tout = g.ratio * e * lam;
-                    let loss = (lam * wm[bi(a)] - tout * wm[bi(b)]) * h;
-                    out.gears[gi] = (lam, tout, loss);
-                }
-                Con::Friction(fi) => out.frictions[fi].0 = lam,
-                Con::Pin(k) => {
-                    out.ground_torque[k] = lam;
-                    out.ground_work[k] = lam * wm[bi(k)] * h;
-                }
-                Con::Planet(pi) => {
-                    let p = t.planetaries[pi];
-                    let e = if self.planet_fwd[pi] {
-                        p.efficiency
-                    } else {
-                        1.0 / p.efficiency
-                    };
-                    let tau = [lam, lam * p.k * e, -lam * (1.0 + p.k * e)];
-                    let loss = -(tau[0] * wm[bi(p.sun.0)]
-                        + tau[1] * wm[bi(p.ring.0)]
-                        + tau[2] * wm[bi(p.carrier.0)])
-                        * h;
-                    out.planetaries[pi] = (tau, loss);
-                }
+        // A pinned body's ground torque and work are its reaction's (below); a body without
+        // ground friction has none (zeroed by the step).
+        for &k in &self.gact[..self.ng] {
+            if let GMode::Slide(tq) = self.gmode[bi(k)] {
+                out.ground_torque[k] = tq;
+                out.ground_work[k] = tq * wm[bi(k)] * h;
             }
         }
-        for &fi in &self.active {
+        // Every engaged gear and every friction element with capacity is written below; the
+        // others were zeroed by the step.
+        let entry = &self.cache[ei];
+        let lambda = &self.lambda;
+        for &(row, gi) in &entry.gear_rows {
+            let lam = lambda[cx(row)];
+            let (a, b) = self.gear_ends[gi];
+            let g = inp.gears[gi];
+            let e = if self.gear_fwd[gx(gi)] {
+                g.efficiency
+            } else {
+                1.0 / g.efficiency
+            };
+            let tout = g.ratio * e * lam;
+            let loss = (lam * wm[bi(a)] - tout * wm[bi(b)]) * h;
+            out.gears[gi] = (lam, tout, loss);
+        }
+        for &(row, fi) in &entry.fric_rows {
+            out.frictions[fi].0 = lambda[cx(row)];
+        }
+        for &(row, k) in &entry.pin_rows {
+            let lam = lambda[cx(row)];
+            out.ground_torque[k] = lam;
+            out.ground_work[k] = lam * wm[bi(k)] * h;
+        }
+        for &(row, pi) in &entry.planet_rows {
+            let lam = lambda[cx(row)];
+            let p = t.planetaries[pi];
+            let e = if self.planet_fwd[gx(pi)] {
+                p.efficiency
+            } else {
+                1.0 / p.efficiency
+            };
+            let tau = [lam, lam * p.k * e, -lam * (1.0 + p.k * e)];
+            let loss = -(tau[0] * wm[bi(p.sun.0)]
+                + tau[1] * wm[bi(p.ring.0)]
+                + tau[2] * wm[bi(p.carrier.0)])
+                * h;
+            out.planetaries[pi] = (tau, loss);
+        }
+        if !self.shafts.is_empty() {
+            for (((s, &st), (o, tw)), &t0) in self
+                .shafts
+                .iter()
+                .zip(&self.spring_state)
+                .zip(out.springs.iter_mut().zip(self.twist.iter_mut()))
+                .zip(&self.spring_t0)
+            {
+                let (a, b) = (bi(s.a), bi(s.b));
+                let (dw, dw1) = (self.speed[a] - self.speed[b], self.w_end[a] - self.w_end[b]);
+                let tq = if st == 0 { 0.0 } else { t0 + s.kd * dw1 };
+                let dwm = 0.5 * (dw + dw1);
+                let damping = if st == 0 {
+                    0.0
+                } else {
+                    s.damping * dwm * dwm * h
+                };
+                *o = (tq, tq * dwm * h, damping);
+                *tw += dwm * h;
+            }
+        }
+        for ((o, &(a, b)), &(ta, tb)) in
+            out.fluids.iter_mut().zip(&self.fluid_ends).zip(&inp.fluids)
+        {
+            *o = -(ta * wm[bi(a)] + tb * wm[bi(b)]) * h;
+        }
+        // New state (the friction elements without capacity were set open by the step).
+        for &k in &self.gact[..self.ng] {
+            let k = bi(k);
+            self.pinned[k] = matches!(self.gmode[k], GMode::Pinned);
+        }
+        // Element-wise: for a few bodies a `memcpy` call costs more.
+        for (w, &w1) in self.speed[..n].iter_mut().zip(&self.w_end[..n]) {
+            *w = w1;
+        }
+        // Each friction element with capacity: its torque and loss, its state, and (stuck)
+        // exactly zero slip (rounding must not creep).
+        for &fi in &self.active[..self.na] {
             let i = fx(fi);
-            let f = &self.fric[i];
+            let f = self.fric[i];
             let o = &mut out.frictions[fi];
-            let tin = match self.fmode[i] {
-                FMode::Slip(tq) => tq,
-                FMode::Locked => o.0,
-                FMode::Open => 0.0,
+            let (tin, stuck) = match self.fmode[i] {
+                FMode::Slip(tq) => (tq, false),
+                FMode::Locked => (o.0, true),
+                FMode::Open => (0.0, false),
             };
             let loss = if f.grounded {
                 (tin * wm[bi(f.a)] - 0.0) * h
@@ -1024,54 +1129,13 @@ impl GraphSolver {
                 (tin * wm[bi(f.a)] - tout * wm[bi(f.b)]) * h
             };
             *o = (tin, loss);
-        }
-        for (((s, &st), (o, tw)), &t0) in self
-            .shafts
-            .iter()
-            .zip(&self.spring_state)
-            .zip(out.springs.iter_mut().zip(self.twist.iter_mut()))
-            .zip(&self.spring_t0)
-        {
-            let (a, b) = (bi(s.a), bi(s.b));
-            let (dw, dw1) = (self.speed[a] - self.speed[b], self.w_end[a] - self.w_end[b]);
-            let tq = if st == 0 { 0.0 } else { t0 + s.kd * dw1 };
-            let dwm = 0.5 * (dw + dw1);
-            let damping = if st == 0 {
-                0.0
-            } else {
-                s.damping * dwm * dwm * h
-            };
-            *o = (tq, tq * dwm * h, damping);
-            *tw += dwm * h;
-        }
-        for ((o, &(a, b)), &(ta, tb)) in
-            out.fluids.iter_mut().zip(&self.fluid_ends).zip(&inp.fluids)
-        {
-            *o = -(ta * wm[bi(a)] + tb * wm[bi(b)]) * h;
-        }
-        // New state.
-        for (fi, &(kin, _)) in inp.frictions.iter().enumerate() {
-            let i = fx(fi);
-            let l = matches!(self.fmode[i], FMode::Locked) && kin > 0.0;
-            self.locked[i] = l;
-            self.friction_state[i] = if kin <= 0.0 {
-                FrictionState::Open
-            } else if l {
+            self.locked[i] = stuck;
+            self.friction_state[i] = if stuck {
                 FrictionState::Locked
             } else {
                 FrictionState::Slipping
             };
-        }
-        for k in 0..n {
-            let k = bi(k);
-            self.pinned[k] = matches!(self.gmode[k], GMode::Pinned);
-            self.speed[k] = self.w_end[k];
-        }
-        // A stuck element has exactly zero slip; rounding must not creep.
-        for &fi in &self.active {
-            let i = fx(fi);
-            if self.locked[i] {
-                let f = &self.fric[i];
+            if stuck {
                 if f.grounded {
                     self.speed[bi(f.a)] = 0.0;
                 } else if f.ratio == 1.0 {
@@ -1079,11 +1143,55 @@ impl GraphSolver {
                 }
             }
         }
-        for k in 0..n {
+        for &k in &self.gact[..self.ng] {
             let k = bi(k);
             if self.pinned[k] {
                 self.speed[k] = 0.0;
             }
         }
+    }
+}
+
+/// `y = M·x`, `M` row-major with `x.len()` columns and (at least) `y.len()` rows. Each row
+/// is summed in column order, as a plain loop sums it; for the few bodies a drivetrain
+/// usually has, the row length is a constant of the loop (unrolled, no loop counter).
+#[inline(always)]
+fn mat_vec(m: &[f64], x: &[f64], y: &mut [f64]) {
+    match x.len() {
+        1 => mat_vec_n::<1>(m, x, y),
+        2 => mat_vec_n::<2>(m, x, y),
+        3 => mat_vec_n::<3>(m, x, y),
+        4 => mat_vec_n::<4>(m, x, y),
+        5 => mat_vec_n::<5>(m, x, y),
+        6 => mat_vec_n::<6>(m, x, y),
+        7 => mat_vec_n::<7>(m, x, y),
+        8 => mat_vec_n::<8>(m, x, y),
+        9 => mat_vec_n::<9>(m, x, y),
+        10 => mat_vec_n::<10>(m, x, y),
+        w if w > 0 => {
+            for (yi, row) in y.iter_mut().zip(m.chunks_exact(w)) {
+                let mut acc = 0.0;
+                for (a, xj) in row.iter().zip(x) {
+                    acc += a * xj;
+                }
+                *yi = acc;
+            }
+        }
+        _ => y.fill(0.0),
+    }
+}
+
+#[inline(always)]
+fn mat_vec_n<const N: usize>(m: &[f64], x: &[f64], y: &mut [f64]) {
+    let Some(x) = x.first_chunk::<N>() else {
+        return;
+    };
+    let (rows, _) = m.as_chunks::<N>();
+    for (yi, row) in y.iter_mut().zip(rows) {
+        let mut acc = 0.0;
+        for j in 0..N {
+            acc += row[j] * x[j];
+        }
+        *yi = acc;
     }
 }

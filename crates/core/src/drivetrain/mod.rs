@@ -154,6 +154,22 @@ impl Topology {
                 format!("at most {}", graph::FRICTION_SLOTS),
             ));
         }
+        for (what, count, most) in [
+            ("gears", self.gears.len(), graph::GEAR_SLOTS),
+            (
+                "planetary sets",
+                self.planetaries.len(),
+                graph::PLANET_SLOTS,
+            ),
+        ] {
+            if count > most {
+                return Err(CoreError::param(
+                    "drivetrain",
+                    format!("{count} {what}"),
+                    format!("at most {most}"),
+                ));
+            }
+        }
         for (name, j) in &self.bodies {
             if !(j.is_finite() && *j > 0.0) {
                 return Err(CoreError::param(
