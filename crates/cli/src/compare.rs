@@ -8,7 +8,8 @@
 //! time, run id, file sizes, the raw operating-point histogram, every shift one by one — is
 //! left out unless `--all`.
 
-use drivelab_report::round4;
+use drivelab_core::trace::Trace;
+use drivelab_report::{derived, round4};
 use std::path::PathBuf;
 
 use clap::ValueEnum;
@@ -22,6 +23,13 @@ pub enum Format {
     Csv,
     /// {"runs": […], "rows": [{"group", "key", "unit", "values"}]}.
     Json,
+}
+
+/// How `--align` lines the runs up beside their summaries.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Align {
+    /// Leg by leg between the stops all runs make at the same place.
+    Stops,
 }
 
 /// Keys (dotted prefixes) that describe the computation, not the vehicle.
@@ -73,6 +81,7 @@ pub fn unit(key: &str) -> &'static str {
         ("_w", "W"),
         ("_j", "J"),
         ("_kg", "kg"),
+        ("_g", "g"),
         ("_km", "km"),
         ("_m", "m"),
         ("_pct", "%"),
@@ -174,8 +183,16 @@ fn titles(runs: &[PathBuf]) -> Vec<String> {
 }
 
 /// The comparison of `runs` (folders with a summary.json) as `format` writes it.
-pub fn render(runs: &[PathBuf], summaries: &[Value], format: Format, all: bool) -> String {
-    let rows = rows(summaries, all);
+/// `extra` rows (the legs of `--align stops`) come after the summaries' own.
+pub fn render(
+    runs: &[PathBuf],
+    summaries: &[Value],
+    extra: Vec<Row>,
+    format: Format,
+    all: bool,
+) -> String {
+    let mut rows = rows(summaries, all);
+    rows.extend(extra);
     let titles = titles(runs);
     match format {
         Format::Json => {
@@ -281,6 +298,85 @@ pub fn render(runs: &[PathBuf], summaries: &[Value], format: Format, all: bool) 
     }
 }
 
+/// The legs between the stops every run makes at the same place (`--align stops`): each
+/// leg's duration, distance and fuel in every run, so runs that drive a route at different
+/// paces are compared stretch by stretch. `ends_at_m` is where each run made the stop that
+/// ends the leg; a stop only some runs make ends no leg. Fails where a run has no speed or
+/// distance trace.
+pub fn leg_rows(names: &[String], traces: &[Trace]) -> Result<Vec<Row>, String> {
+    let Some((base, others)) = traces.split_first() else {
+        return Ok(Vec::new());
+    };
+    let others: Vec<&Trace> = others.iter().collect();
+    let missing = || {
+        let i = traces
+            .iter()
+            .position(|t| derived::stops(t).is_none())
+            .unwrap_or(0);
+        format!(
+            "run `{}`: --align stops needs the signals {} and {} in its timeseries (record them)",
+            names.get(i).map_or("?", String::as_str),
+            derived::SPEED,
+            derived::DISTANCE
+        )
+    };
+    let common = derived::common_stops(base, &others).ok_or_else(missing)?;
+    let mut per_run = Vec::new();
+    let mut ends = Vec::new();
+    for (r, t) in traces.iter().enumerate() {
+        let own = derived::stops(t).ok_or_else(missing)?;
+        let at: Vec<derived::Stop> = common
+            .iter()
+            .map(|(i, js)| if r == 0 { own[*i] } else { own[js[r - 1]] })
+            .collect();
+        per_run.push(derived::legs(t, &at).ok_or_else(missing)?);
+        ends.push(at);
+    }
+    let group = "legs between the stops all runs make".to_string();
+    let mut rows = Vec::new();
+    let mut shown = 0;
+    for k in 0..=common.len() {
+        // A run that starts at rest begins with a leg of no length (to its first stop's
+        // arrival at the start), one that ends at rest ends with one: left out.
+        if per_run.iter().all(|l| l[k].duration_s <= 0.0) {
+            continue;
+        }
+        shown += 1;
+        let key = |what: &str| format!("leg_{shown:02}.{what}");
+        let num = |x: f64| Some(serde_json::json!(x));
+        let mut push = |k: String, values: Vec<Option<Value>>| {
+            rows.push(Row {
+                group: group.clone(),
+                unit: unit(&k),
+                key: k,
+                values,
+            })
+        };
+        push(
+            key("ends_at_m"),
+            ends.iter()
+                .map(|at| match at.get(k) {
+                    Some(st) => num(st.at_m.round()),
+                    None => Some(Value::String("end".into())),
+                })
+                .collect(),
+        );
+        push(
+            key("duration_s"),
+            per_run.iter().map(|l| num(l[k].duration_s)).collect(),
+        );
+        push(
+            key("distance_m"),
+            per_run.iter().map(|l| num(l[k].distance_m)).collect(),
+        );
+        push(
+            key("fuel_g"),
+            per_run.iter().map(|l| l[k].fuel_g.and_then(num)).collect(),
+        );
+    }
+    Ok(rows)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -314,7 +410,13 @@ mod tests {
         let b = serde_json::json!({"vehicle": "bus", "fuel_kg": 2.5, "wall_time_s": 0.3,
             "energy_kwh": {"aero": 1.0}, "operating_points": {"time_share_pct": [1, 2]}, "wot": {"t_0_80_s": 30.0}});
         let runs = [PathBuf::from("x/a"), PathBuf::from("y/b")];
-        let t = render(&runs, &[a.clone(), b.clone()], Format::Table, false);
+        let t = render(
+            &runs,
+            &[a.clone(), b.clone()],
+            Vec::new(),
+            Format::Table,
+            false,
+        );
         assert!(
             !t.contains("wall_time") && !t.contains("operating_points"),
             "{t}"
@@ -328,10 +430,17 @@ mod tests {
         let energy = t.find("\nenergy").unwrap();
         let wot = t.find("\nwot").unwrap();
         assert!(run < fuel && fuel < energy && energy < wot, "{t}");
-        let csv = render(&runs, &[a.clone(), b.clone()], Format::Csv, false);
+        let csv = render(
+            &runs,
+            &[a.clone(), b.clone()],
+            Vec::new(),
+            Format::Csv,
+            false,
+        );
         assert!(csv.starts_with("group,key,unit,a,b\n"), "{csv}");
         assert!(csv.contains("fuel and CO2,fuel_kg,kg,2.0,2.5"), "{csv}");
-        let j: Value = serde_json::from_str(&render(&runs, &[a, b], Format::Json, true)).unwrap();
+        let j: Value =
+            serde_json::from_str(&render(&runs, &[a, b], Vec::new(), Format::Json, true)).unwrap();
         assert!(j["rows"]
             .as_array()
             .unwrap()

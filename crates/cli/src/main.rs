@@ -171,7 +171,7 @@ enum Command {
     Optimize(optimize::OptimizeArgs),
     /// Compare the summaries of two or more runs side by side, with deltas to the first.
     #[command(
-        after_help = "Examples:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus\n  drivelab compare out/* --format csv > runs.csv"
+        after_help = "Examples:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus\n  drivelab compare out/light out/heavy --align stops   # leg by leg between the stops both make\n  drivelab compare out/* --format csv > runs.csv"
     )]
     Compare {
         /// Run folders (each with a summary.json).
@@ -184,6 +184,10 @@ enum Command {
         /// operating-point histogram, each shift).
         #[arg(long)]
         all: bool,
+        /// Also compare the runs leg by leg between the stops all of them make at the same
+        /// place (within 50 m): each leg's duration, distance and fuel, from the timeseries.
+        #[arg(long, value_enum)]
+        align: Option<compare::Align>,
     },
     /// Write a self-contained HTML report of one run, or of several overlaid.
     #[command(
@@ -320,7 +324,12 @@ fn main() -> ExitCode {
             out,
         } => whtc::whtc(&vehicle, &sets, cycle.as_ref(), seed_formula, out),
         Command::List { what, vehicle } => list(what, &vehicle),
-        Command::Compare { runs, format, all } => compare(&runs, format, all),
+        Command::Compare {
+            runs,
+            format,
+            all,
+            align,
+        } => compare(&runs, format, all, align),
         Command::Sweep(a) => sweep::sweep(&a).map(drop),
         Command::Identify(a) => identify::identify(&a).map(drop),
         Command::Optimize(a) => optimize::optimize(&a).map(drop),
@@ -451,13 +460,29 @@ fn report(runs: &[PathBuf], out: Option<PathBuf>) -> Res {
     Ok(())
 }
 
-fn compare(runs: &[PathBuf], format: compare::Format, all: bool) -> Res {
+fn compare(
+    runs: &[PathBuf],
+    format: compare::Format,
+    all: bool,
+    align: Option<compare::Align>,
+) -> Res {
     run_row::sweep_catalogs(runs);
     let summaries = runs
         .iter()
         .map(|r| results::read_summary(r))
         .collect::<Result<Vec<_>, _>>()?;
-    print!("{}", compare::render(runs, &summaries, format, all));
+    let extra = match align {
+        None => Vec::new(),
+        Some(compare::Align::Stops) => {
+            let traces = runs
+                .iter()
+                .map(|r| results::read_trace_csv(&r.join("timeseries.csv")))
+                .collect::<Result<Vec<_>, _>>()?;
+            let names: Vec<String> = runs.iter().map(|r| r.display().to_string()).collect();
+            compare::leg_rows(&names, &traces)?
+        }
+    };
+    print!("{}", compare::render(runs, &summaries, extra, format, all));
     Ok(())
 }
 

@@ -928,3 +928,95 @@ fn fmu_export_writes_an_fmu_or_says_what_is_missing() {
         assert!(!dir.path().join("bad.fmu").exists());
     }
 }
+
+#[test]
+fn compare_aligns_runs_leg_by_leg_between_their_stops() {
+    let dir = tempfile::tempdir().unwrap();
+    let cycle = write(
+        dir.path(),
+        "two_stops.csv",
+        "time_s,speed_kmh\n0,0\n3,0\n13,30\n25,30\n35,0\n45,0\n55,30\n65,30\n75,0\n80,0\n",
+    );
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "run",
+            "--quiet",
+            "--cycle",
+            &cycle,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        drivelab().args(&args).assert().success();
+        out
+    };
+    let light = run("light", &["--payload-kg", "0"]);
+    let heavy = run("heavy", &["--payload-kg", "8000"]);
+    let o = drivelab()
+        .args(["compare", "--align", "stops", "--format", "csv"])
+        .args([&light, &heavy])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let row = |key: &str| -> (f64, f64) {
+        let line = text
+            .lines()
+            .find(|l| l.split(',').nth(1) == Some(key))
+            .unwrap_or_else(|| panic!("no {key} in\n{text}"));
+        let f: Vec<&str> = line.split(',').collect();
+        (f[3].parse().unwrap(), f[4].parse().unwrap())
+    };
+    // The rest at the start and the one at the end are no legs: two stretches remain.
+    assert!(!text.contains("leg_03."), "{text}");
+    for leg in ["leg_01", "leg_02"] {
+        let (a, b) = row(&format!("{leg}.distance_m"));
+        assert!(
+            a > 150.0 && (a - b).abs() < 0.03 * a,
+            "{leg}: {a} m vs {b} m"
+        );
+        let (a, b) = row(&format!("{leg}.fuel_g"));
+        assert!(b > a, "{leg}: the heavier bus burns more ({a} g vs {b} g)");
+        let (a, b) = row(&format!("{leg}.duration_s"));
+        assert!(a > 20.0 && b > 20.0, "{leg}: {a} s, {b} s");
+    }
+    // The table says which legs and where they end.
+    let o = drivelab()
+        .args(["compare", "--align", "stops"])
+        .args([&light, &heavy])
+        .output()
+        .unwrap();
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains("legs between the stops all runs make")
+            && table.contains("leg_02.fuel_g [g]"),
+        "{table}"
+    );
+    // A run folder whose trace lacks speed or distance (a trace from elsewhere) cannot be
+    // aligned: the error names the run and what is missing.
+    let bare = dir.path().join("bare");
+    std::fs::create_dir(&bare).unwrap();
+    let mut summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(light.join("summary.json")).unwrap())
+            .unwrap();
+    // Not a file drivelab wrote: no record of its size to check it against.
+    summary.as_object_mut().unwrap().remove("files");
+    write(&bare, "summary.json", &summary.to_string());
+    write(
+        &bare,
+        "timeseries.csv",
+        "time_s,Engine_Speed_rpm\n0,800\n1,900\n",
+    );
+    let o = drivelab()
+        .args(["compare", "--align", "stops"])
+        .args([&light, &bare])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("bare") && e.contains("Vehicle_Distance_m"),
+        "{e}"
+    );
+}

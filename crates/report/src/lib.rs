@@ -195,9 +195,11 @@ fn chart_lines(runs: &[RunData]) -> Vec<Lines<'_>> {
     out
 }
 
-/// Each chart on two common axes: the time grid of the longest run (decimated), and a
+/// Each chart on three common axes: the time grid of the longest run (decimated); a
 /// distance grid (km) on which every run is sampled where it first reached each distance
-/// ([`derived::times_at_distances`]; null where a run has no distance trace or ended before).
+/// ([`derived::times_at_distances`]; null where a run has no distance trace or ended before);
+/// and the same time grid as the first run's clock, every other run sampled at its own time
+/// aligned at the stops both make ([`derived::times_at_base_times`]).
 fn charts(runs: &[RunData]) -> Value {
     let longest = runs
         .iter()
@@ -223,11 +225,18 @@ fn charts(runs: &[RunData]) -> Value {
         .iter()
         .map(|r| derived::times_at_distances(&r.trace, &dgrid))
         .collect();
-    let at_of = |tr: &Trace| {
-        runs.iter()
-            .position(|r| std::ptr::eq(&r.trace, tr))
-            .and_then(|i| at_d[i].as_ref())
-    };
+    // Aligned by stops: each run's time at each time of the grid on the first run's clock.
+    let at_e: Vec<Option<Vec<Option<f64>>>> = runs
+        .iter()
+        .map(|r| {
+            let end = r.trace.time.last().copied()?;
+            derived::stop_anchors(&runs[0].trace, &r.trace)
+                .map(|a| derived::times_at_base_times(&a, end, &grid))
+        })
+        .collect();
+    let index_of = |tr: &Trace| runs.iter().position(|r| std::ptr::eq(&r.trace, tr));
+    let at_of = |tr: &Trace| index_of(tr).and_then(|i| at_d[i].as_ref());
+    let at_e_of = |tr: &Trace| index_of(tr).and_then(|i| at_e[i].as_ref());
     let num = |v: Option<f64>| v.map_or(Value::Null, |v| json!(v));
     let out: Vec<Value> = chart_lines(runs)
         .into_iter()
@@ -238,14 +247,19 @@ fn charts(runs: &[RunData]) -> Value {
                 .map(|(label, col, tr, dash)| {
                     let ys: Vec<Value> =
                         grid.iter().map(|&t| num(sample(&tr.time, col, t))).collect();
-                    let yd: Vec<Value> = match at_of(tr) {
-                        Some(times) => times
-                            .iter()
-                            .map(|t| num(t.and_then(|t| sample(&tr.time, col, t))))
-                            .collect(),
-                        None => vec![Value::Null; dgrid.len()],
+                    // The run's values at its own times of an aligned axis (null without).
+                    let at_times = |times: Option<&Vec<Option<f64>>>, len: usize| -> Vec<Value> {
+                        match times {
+                            Some(times) => times
+                                .iter()
+                                .map(|t| num(t.and_then(|t| sample(&tr.time, col, t))))
+                                .collect(),
+                            None => vec![Value::Null; len],
+                        }
                     };
-                    json!({"label": label, "data": ys, "data_d": yd, "dash": dash})
+                    let yd = at_times(at_of(tr), dgrid.len());
+                    let ye = at_times(at_e_of(tr), grid.len());
+                    json!({"label": label, "data": ys, "data_d": yd, "data_e": ye, "dash": dash})
                 })
                 .collect();
             json!({"title": c.title, "unit": c.unit, "x": grid, "xd": dgrid.iter().map(|d| d / 1000.0).collect::<Vec<_>>(), "series": series})
@@ -419,6 +433,61 @@ mod tests {
             html.contains("[0.0,5.0,null]"),
             "overlay on the longest run's grid"
         );
+    }
+
+    #[test]
+    fn a_slower_run_is_drawn_at_its_own_stop_on_the_stops_axis() {
+        // Run a: 10 s at 36 km/h, 5 s at rest (its stop at 100 m), on. Run b: the same 100 m
+        // at 18 km/h, so it arrives 10 s later; on the stops axis its speed is zero exactly
+        // where run a's is.
+        let with_distance = |mut r: RunData| {
+            let v = r.trace.columns[0].clone();
+            let mut s = vec![0.0];
+            for w in v.windows(2) {
+                let last = s[s.len() - 1];
+                s.push(last + 0.5 * (w[0] + w[1]) / 3.6);
+            }
+            r.trace.names.push(derived::DISTANCE.into());
+            r.trace.columns.push(s);
+            r
+        };
+        let mut va = vec![0.0, 0.0];
+        va.extend([36.0; 10]);
+        va.extend([0.0; 5]);
+        va.extend([36.0; 10]);
+        let mut vb = vec![0.0, 0.0];
+        vb.extend([18.0; 20]);
+        vb.extend([0.0; 5]);
+        vb.extend([18.0; 20]);
+        let runs = [with_distance(run("a", &va)), with_distance(run("b", &vb))];
+        let c = charts(&runs);
+        let speed = &c[0];
+        assert_eq!(speed["title"], "Vehicle speed");
+        let x: Vec<f64> = speed["x"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let series = speed["series"].as_array().unwrap();
+        let col = |i: usize, key: &str| -> Vec<Option<f64>> {
+            series[i][key]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(Value::as_f64)
+                .collect()
+        };
+        let (a, b_time, b_stops) = (col(0, "data_e"), col(1, "data"), col(1, "data_e"));
+        // Run a's stop, 13–16 s on its clock: run b is at rest there on the stops axis,
+        // not on the time axis (it is still driving then).
+        for (k, &t) in x.iter().enumerate() {
+            if (13.0..=16.0).contains(&t) {
+                assert_eq!(a[k], Some(0.0), "t = {t}");
+                assert_eq!(b_stops[k], Some(0.0), "t = {t}");
+                assert_eq!(b_time[k], Some(18.0), "t = {t}");
+            }
+        }
     }
 
     #[test]
