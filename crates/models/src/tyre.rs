@@ -200,6 +200,15 @@ impl TyreParams {
                 {
                     row[4 * j..4 * j + 4].copy_from_slice(&[c.d, c.b, c.e, c.peak_slip_fast()]);
                 }
+                // The peaks at no load are zero (the node sits at 0 N: shapes and stiffness
+                // per unit peak come from 1 N, but a peak taken at 1 N would put the
+                // interpolated peak below 50 N above the exact one, outside the friction
+                // ellipse).
+                if k == 0 {
+                    row[0] = 0.0;
+                    row[4] = 0.0;
+                    row[8] = 0.0;
+                }
                 // The aligning curve's peak slip is not used: its slot holds the rolling force.
                 row[11] = if k == 0 {
                     0.0
