@@ -36,6 +36,11 @@ for (const file of reports) {
   await page.waitForTimeout(300);
   const byStops = await page.locator(".uplot canvas").count();
   const stopsLabel = await page.evaluate(() => document.querySelector(".uplot .u-label")?.textContent || "");
+  // The shifts axis: the same clock, the others aligned at the shifts they share.
+  await page.locator("#axis input[value=shifts]").check();
+  await page.waitForTimeout(300);
+  const byShifts = await page.locator(".uplot canvas").count();
+  const shiftsLabel = await page.evaluate(() => document.querySelector(".uplot .u-label")?.textContent || "");
   await page.locator(`#axis input[value=${axis}]`).check();
   const gearRows = await page.locator("#gears tr").count();
   // The BSFC map's iso-lines, and its heat map of time: the note names the run's seconds.
@@ -61,12 +66,14 @@ for (const file of reports) {
     problems.push(`switching to ${other}: ${redrawn} charts, first axis label "${label}"`);
   if (byStops !== uplots || !stopsLabel.includes("aligned at stops"))
     problems.push(`switching to stops: ${byStops} charts, first axis label "${stopsLabel}"`);
+  if (byShifts !== uplots || !shiftsLabel.includes("aligned at shifts"))
+    problems.push(`switching to shifts: ${byShifts} charts, first axis label "${shiftsLabel}"`);
   if (gearRows < 3) problems.push(`gear table has ${gearRows} rows`);
   if (isoLevels < 5) problems.push(`${isoLevels} iso-BSFC lines`);
   if (!/ s under positive torque on the map/.test(heatNote || "")) problems.push(`time heat map note: "${heatNote}"`);
   if (rest.some((r) => r > 1e-6)) problems.push(`audit waterfall does not close: rest/engine work ${rest}`);
   if (problems.length) { failed++; console.log(`FAIL ${file}: ${problems.join("; ")}`); }
-  else { passed++; console.log(`ok   ${file}: ${uplots} charts (${axis} axis, ${other} and stops too), ${rows} summary rows, ${gearRows - 1} gears, ${isoLevels} iso-lines, heat map "${heatNote}", canvases ${painted}`); }
+  else { passed++; console.log(`ok   ${file}: ${uplots} charts (${axis} axis, ${other}, stops and shifts too), ${rows} summary rows, ${gearRows - 1} gears, ${isoLevels} iso-lines, heat map "${heatNote}", canvases ${painted}`); }
   await page.close();
 }
 await browser.close();

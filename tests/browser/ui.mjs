@@ -1,6 +1,7 @@
 // The web UI's acceptance flow in headless Chromium against a running `drivelab serve`:
-// open the city bus, change its mass, save it as a new vehicle, run it on manhattan_bus and
-// watch the live plot, open the result, run the original bus, compare the two, export the
+// open the city bus, change its mass and a point of its full-load curve, save it as a new vehicle, run it on manhattan_bus and
+// watch the live plot, open the result, run the original bus, compare the two (also on the
+// distance axis and aligned at their stops and shifts, with the difference trace), export the
 // CSV. Fails on any browser console error or page error. Screenshots go to <out-dir>.
 // Usage: node ui.mjs <base-url> <out-dir>
 import { launch } from "./launch.mjs";
@@ -23,7 +24,14 @@ for (let i = 0; ; i++) {
 const browser = await launch();
 const context = await browser.newContext({ viewport: { width: 1400, height: 1000 }, acceptDownloads: true });
 const page = await context.newPage();
-page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
+// Refusals the flow provokes on purpose (a value the server refuses) log one failed request
+// each; those are expected, any other console error fails the flow.
+let expected422 = 0;
+page.on("console", (m) => {
+  if (m.type() !== "error") return;
+  if (expected422 > 0 && m.text().includes("status of 422")) { expected422--; return; }
+  errors.push(m.text());
+});
 page.on("pageerror", (e) => errors.push(String(e)));
 const name = "city-bus-18t-" + Date.now().toString(36);
 
@@ -38,6 +46,19 @@ try {
   // …and a valid one is accepted.
   await mass.fill("18000");
   await page.locator("#vmsg", { hasText: "valid" }).waitFor({ timeout: 10000 });
+  // A curve is a table of cells: lower the full-load torque at one speed; the plot redraws
+  // and the edit counts as a second change. A speed axis out of order is refused, named.
+  const cell = (path, i) => page.locator(`#fields input.cell[data-path="${path}"][data-i="${i}"]`);
+  const torqueCell = cell("engine.full_load.torque_nm", 2);
+  const torqueWas = Number(await torqueCell.inputValue());
+  await torqueCell.fill(String(torqueWas - 100));
+  await page.locator("#vmsg", { hasText: "2 change(s), valid" }).waitFor({ timeout: 10000 });
+  const speedCell = cell("engine.full_load.speed_rpm", 3);
+  const speedWas = await speedCell.inputValue();
+  await speedCell.fill("100");
+  await page.locator('#fields tr[data-path="engine.full_load.speed_rpm"] td.err').filter({ hasText: "speed_rpm" }).waitFor({ timeout: 10000 });
+  await speedCell.fill(speedWas);
+  await page.locator("#vmsg", { hasText: "2 change(s), valid" }).waitFor({ timeout: 10000 });
   await page.locator("#fullload canvas").first().waitFor();
   await page.fill("#newname", name);
   await shot(page, "ui-vehicles");
@@ -46,6 +67,8 @@ try {
   await page.locator(`#vlist a[data-name="${name}"]`).waitFor();
   const saved = await page.inputValue('#fields input[name="chassis.mass_kg"]');
   if (Number(saved) !== 18000) throw new Error(`saved vehicle has mass ${saved}`);
+  const savedTorque = Number(await cell("engine.full_load.torque_nm", 2).inputValue());
+  if (savedTorque !== torqueWas - 100) throw new Error(`saved full-load torque ${savedTorque}, edited ${torqueWas - 100}`);
 
   step("scenarios: manhattan_bus");
   await page.goto(base + "/#/scenarios");
@@ -61,6 +84,14 @@ try {
   await page.locator("#rveh").waitFor();
   await page.selectOption("#rveh", name);
   await page.selectOption("#rspeed", "x100");
+  // The run's own settings: a step the server refuses is named; 1 ms and 10 Hz go
+  // through.
+  await page.fill("#rstep", "500");
+  expected422++;
+  await page.click("#start");
+  await page.locator("#rstatus", { hasText: "settings.step_ms" }).waitFor({ timeout: 10000 });
+  await page.fill("#rstep", "1");
+  await page.fill("#rhz", "10");
   await page.click("#start");
   await page.waitForFunction(() => window.drivelab.runStatus === "running" && window.drivelab.livePoints > 100, null, { timeout: 60000 });
   const live = await page.evaluate(() => window.drivelab.livePoints);
@@ -116,6 +147,56 @@ try {
   await page.waitForTimeout(500);
   await shot(page, "ui-compare");
   step("compare: " + fuelRow.replace(/\s+/g, " ").trim());
+  // The aligned comparison: the heavier bus falls behind; aligned at the stops both make, its
+  // speed trace is drawn on the first run's clock, and its difference to the first run is a
+  // trace of its own. Each redraw asks the server for the axis and names it on the plot.
+  const axisLabel = () => page.evaluate(() => document.querySelector("#cmpplot .u-label")?.textContent || "");
+  const legend = () => page.locator("#cmpplot .u-legend .u-series").count();
+  const before = await legend();
+  for (const [axis, want] of [["distance", "distance km"], ["stops", "aligned at stops"], ["shifts", "aligned at shifts"]]) {
+    await page.locator(`input[name=cmpaxis][value=${axis}]`).check();
+    await page.waitForFunction((w) => (document.querySelector("#cmpplot .u-label")?.textContent || "").includes(w), want, { timeout: 20000 });
+    const msg = await page.locator("#cmpmsg").textContent();
+    if (msg) throw new Error(`axis ${axis}: ${msg}`);
+  }
+  await page.locator("input[name=cmpaxis][value=stops]").check();
+  await page.waitForFunction(() => (document.querySelector("#cmpplot .u-label")?.textContent || "").includes("stops"));
+  await page.locator("#cmpdiff").check();
+  await page.waitForFunction((n) => document.querySelectorAll("#cmpplot .u-legend .u-series").length === n + 1, before, { timeout: 20000 });
+  await page.selectOption("#cmpsig", "Gearbox_Gear_1");
+  await page.waitForFunction(() => (document.querySelector("#cmpplot .u-title")?.textContent || "").startsWith("Gearbox_Gear_1"), null, { timeout: 20000 });
+  await shot(page, "ui-compare-aligned");
+  step(`compare aligned: distance, stops and shifts axes drawn (${await axisLabel()}), difference trace on, gear shown`);
+
+  // The inspector: the signal tree grouped by component, the ticked signals stacked on one
+  // axis, one cursor reading every signal of both runs, the difference traces.
+  await page.click("#inspectlink");
+  await page.locator("#itree details").first().waitFor({ timeout: 20000 });
+  await page.waitForFunction(() => document.querySelectorAll("#iplots .istack canvas").length >= 3, null, { timeout: 20000 });
+  const groups = await page.locator("#itree summary").allTextContents();
+  if (!groups.some((g) => g.startsWith("Engine")) || !groups.some((g) => g.startsWith("Vehicle")))
+    throw new Error(`signal tree groups: ${groups.join(", ")}`);
+  const stacked = () => page.locator("#iplots .istack").count();
+  const n0 = await stacked();
+  await page.locator('#itree input[value="Engine_FuelRate_gps"]').check();
+  await page.waitForFunction((n) => document.querySelectorAll("#iplots .istack").length === n + 1, n0, { timeout: 20000 });
+  // Hover the middle of the first plot: the readout fills with a value per signal and run.
+  const over = page.locator("#iplots .istack .u-over").first();
+  const box = await over.boundingBox();
+  await page.mouse.move(box.x + box.width * 0.5, box.y + box.height * 0.5);
+  await page.waitForTimeout(200);
+  const cells = await page.locator("#iread tr").nth(1).locator("td.num").allTextContents();
+  const readRows = await page.locator("#iread tr").count();
+  if (readRows !== n0 + 2 || cells.length !== 2 || cells.some((c) => c === "–" || c === ""))
+    throw new Error(`readout: ${readRows} rows, first signal ${cells.join(" | ")}`);
+  await page.locator("#idiff").check();
+  await page.waitForFunction(() => document.querySelectorAll("#iread tr th").length === 4, null, { timeout: 20000 });
+  await page.locator("input[name=iaxis][value=distance]").check();
+  await page.waitForFunction(() => (document.querySelector("#iplots .u-label")?.textContent || "").includes("distance"), null, { timeout: 20000 });
+  await page.mouse.move(box.x + box.width * 0.4, box.y + box.height * 0.5);
+  await page.waitForTimeout(200);
+  await shot(page, "ui-inspector");
+  step(`inspector: ${groups.length} signal groups, ${n0 + 1} stacked plots, readout ${cells.join(" / ")}, difference and distance axis`);
 } catch (e) {
   await shot(page, "ui-failure").catch(() => {});
   errors.push("flow: " + e.message);
@@ -125,4 +206,4 @@ if (errors.length) {
   console.log("FAIL web UI flow:\n  " + errors.join("\n  "));
   process.exit(1);
 }
-console.log("ok   web UI flow: vehicle edited and saved, live run watched, result opened, runs compared, CSV exported");
+console.log("ok   web UI flow: vehicle edited and saved, live run watched, result opened, runs compared (aligned too), inspected, CSV exported");

@@ -1,8 +1,11 @@
 #!/usr/bin/env python3
-"""Checks drivelab's FMU export with the tools an importer uses (CI, issue 6):
+"""Checks drivelab's FMU export, FMI 2.0 and FMI 3.0, with the tools an importer uses (CI,
+issues 6 and 18). For each version:
 
-  1. `fmpy validate` finds no problem in the FMU;
-  2. `fmutool -check` finds it compliant with FMI 2.0;
+  1. `fmpy validate` finds no problem in the FMU (its XML schema, model structure, units; for
+     FMI 3.0 also the one independent variable and unique value references);
+  2. FMI 2.0 only: `fmutool -check` finds it compliant with FMI 2.0 (fmutool checks no other
+     version);
   3. `fmpy simulate` over its cycle gives the vehicle speed trace `drivelab run` gives for the
      same vehicle and cycle, to 1e-6 km/h at every 0.1 s (the same core at the same step:
      the difference is the CSV's printing);
@@ -24,7 +27,6 @@ from fmpy.validation import validate_fmu
 
 drivelab, work = sys.argv[1], sys.argv[2]
 os.makedirs(work, exist_ok=True)
-fmu = os.path.join(work, "city-bus.fmu")
 problems = []
 
 
@@ -35,13 +37,19 @@ def sh(*args):
     return r.stdout
 
 
-sh(drivelab, "fmu", "--vehicle", "city-bus", "--cycle", "manhattan_bus", "-o", fmu)
-found = validate_fmu(fmu)
-if found:
-    problems.append(f"fmpy validate: {found}")
-check = sh(os.path.join(os.path.dirname(sys.executable), "fmutool"), "-input", fmu, "-check")
-if "compliant with FMI-2.0" not in check or re.search(r"\bERROR\b", check):
-    problems.append(f"fmutool -check:\n{check}")
+def export(version):
+    fmu = os.path.join(work, f"city-bus-fmi{version}.fmu")
+    sh(drivelab, "fmu", "--vehicle", "city-bus", "--cycle", "manhattan_bus",
+       "--fmi-version", str(version), "-o", fmu)
+    found = validate_fmu(fmu)
+    if found:
+        problems.append(f"FMI {version}: fmpy validate: {found}")
+    if version == 2:
+        check = sh(os.path.join(os.path.dirname(sys.executable), "fmutool"), "-input", fmu,
+                   "-check")
+        if "compliant with FMI-2.0" not in check or re.search(r"\bERROR\b", check):
+            problems.append(f"fmutool -check:\n{check}")
+    return fmu
 
 
 def run(name, *extra, vehicle="city-bus"):
@@ -53,7 +61,7 @@ def run(name, *extra, vehicle="city-bus"):
     return {round(float(r["time_s"]), 3): r for r in rows}
 
 
-def fmpy_run(start_values):
+def fmpy_run(fmu, start_values):
     res = simulate_fmu(fmu, output_interval=0.1, start_values=start_values,
                        output=["Vehicle_Speed_kmh", "Engine_FuelMass_kg"])
     return {round(float(t), 3): (v, m) for t, v, m in
@@ -75,20 +83,24 @@ def compare(label, fm, ref, tol=1e-6):
     return worst
 
 
-flat = fmpy_run({})
-compare("no inputs", flat, run("ref"))
-graded = fmpy_run({"override.Road_Grade_pct": 2.0, "override.Road_Grade_pct.on": True})
-compare("grade 2 % input", graded, run("ref-grade", "--override", "Road_Grade_pct=2"))
-if max(abs(graded[t][0] - flat[t][0]) for t in flat if t in graded) < 0.1:
-    problems.append("the grade input changed nothing")
+refs = {"flat": run("ref"), "grade": run("ref-grade", "--override", "Road_Grade_pct=2")}
 vehicle = open(os.path.join(work, "ref", "vehicle.toml")).read()
 heavy_file = os.path.join(work, "heavy.toml")
 heavy_text, n = re.subn(r"(?m)^mass_kg = .*$", "mass_kg = 25000.0", vehicle, count=1)
 assert n == 1, "mass_kg not found in vehicle.toml"
 open(heavy_file, "w").write(heavy_text)
-compare("mass 25000 kg parameter", fmpy_run({"chassis.mass_kg": 25000.0}),
-        run("ref-heavy", vehicle=heavy_file))
+refs["heavy"] = run("ref-heavy", vehicle=heavy_file)
+for version in (2, 3):
+    fmu = export(version)
+    flat = fmpy_run(fmu, {})
+    compare(f"FMI {version}, no inputs", flat, refs["flat"])
+    graded = fmpy_run(fmu, {"override.Road_Grade_pct": 2.0, "override.Road_Grade_pct.on": True})
+    compare(f"FMI {version}, grade 2 % input", graded, refs["grade"])
+    if max(abs(graded[t][0] - flat[t][0]) for t in flat if t in graded) < 0.1:
+        problems.append(f"FMI {version}: the grade input changed nothing")
+    compare(f"FMI {version}, mass 25000 kg parameter",
+            fmpy_run(fmu, {"chassis.mass_kg": 25000.0}), refs["heavy"])
 if problems:
     print("FAIL:\n  " + "\n  ".join(problems))
     sys.exit(1)
-print("ok: fmpy validate, fmutool -check, fmpy simulate = drivelab run")
+print("ok: FMI 2.0 and 3.0: fmpy validate, fmutool -check (2.0), fmpy simulate = drivelab run")

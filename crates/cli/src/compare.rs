@@ -30,6 +30,8 @@ pub enum Format {
 pub enum Align {
     /// Leg by leg between the stops all runs make at the same place.
     Stops,
+    /// Shift by shift: where, when and at what speed each run makes each shift all make.
+    Shifts,
 }
 
 /// Keys (dotted prefixes) that describe the computation, not the vehicle.
@@ -110,6 +112,18 @@ pub struct Row {
     pub key: String,
     pub unit: &'static str,
     pub values: Vec<Option<Value>>,
+}
+
+impl Row {
+    /// A row of `group`, its unit from the key.
+    fn new(group: &str, key: String, values: Vec<Option<Value>>) -> Self {
+        Row {
+            group: group.to_string(),
+            unit: unit(&key),
+            key,
+            values,
+        }
+    }
 }
 
 /// The rows of the runs' summaries, grouped, in each group in the first run's order.
@@ -298,6 +312,24 @@ pub fn render(
     }
 }
 
+/// The error for a run whose trace lacks what an alignment needs: the first run `found`
+/// nothing in, and the two signals.
+fn lacks(
+    names: &[String],
+    traces: &[Trace],
+    align: &str,
+    found: impl Fn(&Trace) -> bool,
+    signals: [&str; 2],
+) -> String {
+    let i = traces.iter().position(|t| !found(t)).unwrap_or(0);
+    format!(
+        "run `{}`: --align {align} needs the signals {} and {} in its timeseries (record them)",
+        names.get(i).map_or("?", String::as_str),
+        signals[0],
+        signals[1]
+    )
+}
+
 /// The legs between the stops every run makes at the same place (`--align stops`): each
 /// leg's duration, distance and fuel in every run, so runs that drive a route at different
 /// paces are compared stretch by stretch. `ends_at_m` is where each run made the stop that
@@ -309,15 +341,12 @@ pub fn leg_rows(names: &[String], traces: &[Trace]) -> Result<Vec<Row>, String> 
     };
     let others: Vec<&Trace> = others.iter().collect();
     let missing = || {
-        let i = traces
-            .iter()
-            .position(|t| derived::stops(t).is_none())
-            .unwrap_or(0);
-        format!(
-            "run `{}`: --align stops needs the signals {} and {} in its timeseries (record them)",
-            names.get(i).map_or("?", String::as_str),
-            derived::SPEED,
-            derived::DISTANCE
+        lacks(
+            names,
+            traces,
+            "stops",
+            |t| derived::stops(t).is_some(),
+            [derived::SPEED, derived::DISTANCE],
         )
     };
     let common = derived::common_stops(base, &others).ok_or_else(missing)?;
@@ -344,14 +373,8 @@ pub fn leg_rows(names: &[String], traces: &[Trace]) -> Result<Vec<Row>, String> 
         shown += 1;
         let key = |what: &str| format!("leg_{shown:02}.{what}");
         let num = |x: f64| Some(serde_json::json!(x));
-        let mut push = |k: String, values: Vec<Option<Value>>| {
-            rows.push(Row {
-                group: group.clone(),
-                unit: unit(&k),
-                key: k,
-                values,
-            })
-        };
+        let mut push =
+            |k: String, values: Vec<Option<Value>>| rows.push(Row::new(&group, k, values));
         push(
             key("ends_at_m"),
             ends.iter()
@@ -372,6 +395,67 @@ pub fn leg_rows(names: &[String], traces: &[Trace]) -> Result<Vec<Row>, String> 
         push(
             key("fuel_g"),
             per_run.iter().map(|l| l[k].fuel_g.and_then(num)).collect(),
+        );
+    }
+    Ok(rows)
+}
+
+/// `--align shifts`: for each shift all runs make (between the same gears, at about the same
+/// place, in order; [`derived::common_shifts`]), its gears and where, when and at what speed
+/// each run makes it. A run without gear or distance traces is an error naming it.
+pub fn shift_rows(names: &[String], traces: &[Trace]) -> Result<Vec<Row>, String> {
+    let Some((base, others)) = traces.split_first() else {
+        return Ok(Vec::new());
+    };
+    let others: Vec<&Trace> = others.iter().collect();
+    let missing = || {
+        lacks(
+            names,
+            traces,
+            "shifts",
+            |t| derived::shifts(t).is_some(),
+            [derived::GEAR, derived::DISTANCE],
+        )
+    };
+    let common = derived::common_shifts(base, &others).ok_or_else(missing)?;
+    let own = traces
+        .iter()
+        .map(|t| derived::shifts(t).ok_or_else(missing))
+        .collect::<Result<Vec<_>, _>>()?;
+    let group = "the shifts all runs make".to_string();
+    let mut rows = Vec::new();
+    let num = |x: f64| Some(serde_json::json!(x));
+    for (k, (i, js)) in common.iter().enumerate() {
+        let at: Vec<&derived::Shift> = (0..traces.len())
+            .map(|r| {
+                if r == 0 {
+                    &own[0][*i]
+                } else {
+                    &own[r][js[r - 1]]
+                }
+            })
+            .collect();
+        let key = |what: &str| format!("shift_{:02}.{what}", k + 1);
+        let mut push =
+            |k: String, values: Vec<Option<Value>>| rows.push(Row::new(&group, k, values));
+        push(
+            key("gears"),
+            at.iter()
+                .map(|s| Some(Value::String(format!("{}→{}", s.from, s.to))))
+                .collect(),
+        );
+        push(key("at_m"), at.iter().map(|s| num(s.at_m)).collect());
+        push(key("at_s"), at.iter().map(|s| num(s.at_s)).collect());
+        push(
+            key("speed_kmh"),
+            at.iter()
+                .zip(traces)
+                .map(|(s, t)| {
+                    let v = t.column(derived::SPEED)?;
+                    let i = t.time.partition_point(|&x| x < s.at_s).min(v.len() - 1);
+                    num(v[i])
+                })
+                .collect(),
         );
     }
     Ok(rows)

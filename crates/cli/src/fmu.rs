@@ -1,10 +1,11 @@
-//! `drivelab fmu`: exports a vehicle on a drive cycle as an FMI 2.0 co-simulation FMU
+//! `drivelab fmu`: exports a vehicle on a drive cycle as an FMI 2.0 or 3.0 co-simulation FMU
 //! (`drivelab_fmu`: every bus signal an output, controller commands as override inputs, the
 //! vehicle file's numbers as parameters, internal fixed step sub-stepped in each
 //! communication step).
 
 use std::path::{Path, PathBuf};
 
+use drivelab_fmu::description::FmiVersion;
 use drivelab_fmu::package::{self, Export};
 use drivelab_io::{cycle_csv, embedded, vehicle_file, vehicle_settings};
 
@@ -29,9 +30,13 @@ pub struct FmuArgs {
     /// The FMU binary (libdrivelab_fmu.so) [default: found beside this executable].
     #[arg(long)]
     pub library: Option<PathBuf>,
+    /// FMI version of the FMU: 2 (FMI 2.0) or 3 (FMI 3.0). The same binary serves both.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub fmi_version: u8,
 }
 
 pub fn fmu(a: &FmuArgs) -> Res {
+    let version = FmiVersion::from_major(a.fmi_version)?;
     let (params, _) = vehicle_settings::load(&a.vehicle, &a.sets)?;
     let vehicle_toml = vehicle_file::to_toml(&params)?;
     let cycle_text = match embedded::cycle(&a.cycle) {
@@ -65,12 +70,14 @@ pub fn fmu(a: &FmuArgs) -> Res {
             cycle_name: &cycle_name,
             cycle_csv: &cycle_text,
             library: &library,
+            version,
         },
         &a.out,
     )?;
     println!(
-        "{}: FMI 2.0 co-simulation FMU of {} on {} ({n} variables; binary {})",
+        "{}: FMI {} co-simulation FMU of {} on {} ({n} variables; binary {})",
         a.out.display(),
+        version.label(),
         params.name,
         cycle_name,
         library.display()

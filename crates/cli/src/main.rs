@@ -62,10 +62,11 @@ enum Command {
         after_help = "Examples:\n  drivelab realtime --cycle manhattan_bus --duration-s 20\n  drivelab realtime --interface examples/city_bus_udp.toml --duration-s 20   # with python3 examples/udp_controller.py"
     )]
     Realtime(realtime::RealtimeArgs),
-    /// Export a vehicle on a cycle as an FMI 2.0 co-simulation FMU: bus signals as outputs,
-    /// controller commands as override inputs, vehicle-file numbers as parameters.
+    /// Export a vehicle on a cycle as an FMI 2.0 or 3.0 co-simulation FMU: bus signals as
+    /// outputs, controller commands as override inputs, vehicle-file numbers as parameters.
     #[command(after_help = "Examples:
   drivelab fmu --vehicle city-bus --cycle manhattan_bus -o bus.fmu
+  drivelab fmu --fmi-version 3 -o bus3.fmu
   fmpy simulate bus.fmu --output-interval 0.1 --output-variables Vehicle_Speed_kmh")]
     Fmu(fmu::FmuArgs),
     /// Drive a car on the 14-DOF model (four Magic Formula tyres, suspension, steering)
@@ -171,7 +172,7 @@ enum Command {
     Optimize(optimize::OptimizeArgs),
     /// Compare the summaries of two or more runs side by side, with deltas to the first.
     #[command(
-        after_help = "Examples:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus\n  drivelab compare out/light out/heavy --align stops   # leg by leg between the stops both make\n  drivelab compare out/* --format csv > runs.csv"
+        after_help = "Examples:\n  drivelab compare drivelab-out/city-bus-manhattan_bus out/heavier-bus\n  drivelab compare out/light out/heavy --align stops   # leg by leg between the stops both make\n  drivelab compare out/light out/heavy --align shifts  # shift by shift: where, when, how fast\n  drivelab compare out/* --format csv > runs.csv"
     )]
     Compare {
         /// Run folders (each with a summary.json).
@@ -184,8 +185,10 @@ enum Command {
         /// operating-point histogram, each shift).
         #[arg(long)]
         all: bool,
-        /// Also compare the runs leg by leg between the stops all of them make at the same
-        /// place (within 50 m): each leg's duration, distance and fuel, from the timeseries.
+        /// Also compare the runs event by event, from the timeseries: `stops`, leg by leg
+        /// between the stops all of them make at the same place (within 50 m: each leg's
+        /// duration, distance and fuel); `shifts`, shift by shift for the shifts all of them
+        /// make between the same gears (within 100 m: where, when, at what speed).
         #[arg(long, value_enum)]
         align: Option<compare::Align>,
     },
@@ -473,13 +476,16 @@ fn compare(
         .collect::<Result<Vec<_>, _>>()?;
     let extra = match align {
         None => Vec::new(),
-        Some(compare::Align::Stops) => {
+        Some(by) => {
             let traces = runs
                 .iter()
                 .map(|r| results::read_trace_csv(&r.join("timeseries.csv")))
                 .collect::<Result<Vec<_>, _>>()?;
             let names: Vec<String> = runs.iter().map(|r| r.display().to_string()).collect();
-            compare::leg_rows(&names, &traces)?
+            match by {
+                compare::Align::Stops => compare::leg_rows(&names, &traces)?,
+                compare::Align::Shifts => compare::shift_rows(&names, &traces)?,
+            }
         }
     };
     print!("{}", compare::render(runs, &summaries, extra, format, all));

@@ -1019,4 +1019,52 @@ fn compare_aligns_runs_leg_by_leg_between_their_stops() {
         e.contains("bare") && e.contains("Vehicle_Distance_m"),
         "{e}"
     );
+    // Shift by shift: the same gears at about the same place, the heavier bus later.
+    let o = drivelab()
+        .args(["compare", "--align", "shifts", "--format", "csv"])
+        .args([&light, &heavy])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let field = |key: &str| -> Vec<String> {
+        let line = text
+            .lines()
+            .find(|l| l.split(',').nth(1) == Some(key))
+            .unwrap_or_else(|| panic!("no {key} in\n{text}"));
+        line.split(',').skip(3).map(str::to_string).collect()
+    };
+    assert_eq!(field("shift_01.gears"), ["1→2", "1→2"], "{text}");
+    let n = text.lines().filter(|l| l.contains(".gears,")).count();
+    assert!(
+        n >= 4,
+        "both launches shift up through the gears: {n} shifts\n{text}"
+    );
+    for k in 1..=n {
+        let num = |w: &str| -> Vec<f64> {
+            field(&format!("shift_{k:02}.{w}"))
+                .iter()
+                .map(|x| x.parse().unwrap())
+                .collect()
+        };
+        let (m, t) = (num("at_m"), num("at_s"));
+        assert!((m[0] - m[1]).abs() <= 100.0, "shift {k}: {m:?} m");
+        let g = field(&format!("shift_{k:02}.gears"));
+        assert_eq!(g[0], g[1], "shift {k}: the same gears");
+        if g[0] == "1→2" || g[0] == "2→3" {
+            assert!(
+                t[1] >= t[0],
+                "shift {k} ({}): the heavier bus later: {t:?}",
+                g[0]
+            );
+        }
+    }
+    let o = drivelab()
+        .args(["compare", "--align", "shifts"])
+        .args([&light, &bare])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("bare") && e.contains("Gearbox_Gear_1"), "{e}");
 }

@@ -262,6 +262,23 @@ fn fmu_packs_only_an_fmu_binary() {
         &["fmu", "--library", fake.to_str().unwrap(), "-o", o],
         &["fake.so", "exports no `fmi2Instantiate`"],
     );
+    refused(
+        &[
+            "fmu",
+            "--fmi-version",
+            "3",
+            "--library",
+            fake.to_str().unwrap(),
+            "-o",
+            o,
+        ],
+        &[
+            "fake.so",
+            "exports no `fmi3InstantiateCoSimulation`",
+            "FMI 3.0",
+        ],
+    );
+    refused(&["fmu", "--fmi-version", "4", "-o", o], &["4", "2..=3"]);
     assert!(!out.exists(), "nothing written");
 }
 

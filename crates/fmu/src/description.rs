@@ -1,6 +1,12 @@
-//! `modelDescription.xml` (FMI 2.0, co-simulation) from the variables of [`crate::model`], and
-//! the FMU's GUID: a name-based UUID (v5) of the vehicle file, the cycle and drivelab's
-//! version, so the same export gives the same GUID and any change gives another.
+//! `modelDescription.xml` (FMI 2.0 or FMI 3.0, co-simulation) from the variables of
+//! [`crate::model`], and the FMU's GUID: a name-based UUID (v5) of the vehicle file, the cycle
+//! and drivelab's version, so the same export gives the same GUID and any change gives
+//! another. FMI 3.0 calls it the instantiation token.
+//!
+//! The two versions differ in form, not in content: FMI 3.0 names each variable's type as
+//! its element (`Float64`, `Int64`, `Boolean`), adds the independent variable `time` (value
+//! reference after the last variable) and lists the model structure by value reference
+//! instead of by index.
 //!
 //! Units are declared with their SI base units (`km/h` = m·s⁻¹ × 1/3.6, `rpm` = rad·s⁻¹ ×
 //! 2π/60, `degC` = K + 273.15 …) so an importing tool can convert. The XML is written by hand:
@@ -84,23 +90,65 @@ pub struct About<'a> {
 /// The model identifier: the binary's name inside the FMU.
 pub const MODEL_IDENTIFIER: &str = "drivelab_fmu";
 
+/// The FMI version of an export.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FmiVersion {
+    V2,
+    V3,
+}
+
+impl FmiVersion {
+    /// From the major version a user gives (`--fmi-version 2|3`).
+    pub fn from_major(major: u8) -> Result<Self, String> {
+        match major {
+            2 => Ok(Self::V2),
+            3 => Ok(Self::V3),
+            _ => Err(format!(
+                "FMI version {major}: expected 2 (FMI 2.0) or 3 (FMI 3.0)"
+            )),
+        }
+    }
+
+    /// `2.0` or `3.0`, as `fmiVersion` writes it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::V2 => "2.0",
+            Self::V3 => "3.0",
+        }
+    }
+}
+
 /// `modelDescription.xml`.
-pub fn model_description(about: &About, vars: &[Var]) -> String {
+pub fn model_description(about: &About, vars: &[Var], version: FmiVersion) -> String {
+    let v3 = version == FmiVersion::V3;
     let mut x = String::new();
     x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let (token, extra) = match version {
+        FmiVersion::V2 => ("guid", " numberOfEventIndicators=\"0\""),
+        FmiVersion::V3 => ("instantiationToken", ""),
+    };
     x.push_str(&format!(
-        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{}\" guid=\"{}\" description=\"{}\" \
-         generationTool=\"drivelab {}\" variableNamingConvention=\"flat\" numberOfEventIndicators=\"0\">\n",
+        "<fmiModelDescription fmiVersion=\"{}\" modelName=\"{}\" {token}=\"{}\" description=\"{}\" \
+         generationTool=\"drivelab {}\" variableNamingConvention=\"flat\"{extra}>\n",
+        version.label(),
         escape(about.model_name),
         about.guid,
         escape(about.description),
         env!("CARGO_PKG_VERSION")
     ));
-    x.push_str(&format!(
-        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
-         canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"false\" canNotUseMemoryManagementFunctions=\"true\" \
-         canBeInstantiatedOnlyOncePerProcess=\"false\" needsExecutionTool=\"false\"/>\n"
-    ));
+    x.push_str(&match version {
+        FmiVersion::V2 => format!(
+            "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
+             canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"false\" canNotUseMemoryManagementFunctions=\"true\" \
+             canBeInstantiatedOnlyOncePerProcess=\"false\" needsExecutionTool=\"false\"/>\n"
+        ),
+        FmiVersion::V3 => format!(
+            "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
+             canGetAndSetFMUState=\"true\" canSerializeFMUState=\"false\" canBeInstantiatedOnlyOncePerProcess=\"false\" \
+             needsExecutionTool=\"false\" hasEventMode=\"false\" providesIntermediateUpdate=\"false\" \
+             mightReturnEarlyFromDoStep=\"false\"/>\n"
+        ),
+    });
     let mut units: Vec<UnitToken> = Vec::new();
     for v in vars {
         if let Some(u) = v.unit {
@@ -108,6 +156,9 @@ pub fn model_description(about: &About, vars: &[Var]) -> String {
                 units.push(u);
             }
         }
+    }
+    if v3 && !units.contains(&UnitToken::S) {
+        units.push(UnitToken::S);
     }
     x.push_str("  <UnitDefinitions>\n");
     for u in &units {
@@ -135,6 +186,12 @@ pub fn model_description(about: &About, vars: &[Var]) -> String {
         about.stop_time_s
     ));
     x.push_str("  <ModelVariables>\n");
+    if v3 {
+        x.push_str(&format!(
+            "    <Float64 name=\"time\" valueReference=\"{}\" causality=\"independent\" variability=\"continuous\" unit=\"s\" description=\"model time from the start of the cycle\"/>\n",
+            vars.len()
+        ));
+    }
     let mut outputs = Vec::new();
     for (vr, v) in vars.iter().enumerate() {
         let (causality, variability, initial) = match v.kind {
@@ -144,41 +201,64 @@ pub fn model_description(about: &About, vars: &[Var]) -> String {
             Kind::Parameter(_) | Kind::Step => ("parameter", "fixed", Some("exact")),
         };
         if matches!(v.kind, Kind::Output(_)) {
-            outputs.push(vr + 1);
+            // FMI 2.0 lists the model structure by 1-based index, FMI 3.0 by value reference.
+            outputs.push(if v3 { vr } else { vr + 1 });
         }
-        x.push_str(&format!(
-            "    <ScalarVariable name=\"{}\" valueReference=\"{vr}\" causality=\"{causality}\" variability=\"{variability}\"{} description=\"{}\">\n",
-            escape(&v.name),
-            initial.map(|i| format!(" initial=\"{i}\"")).unwrap_or_default(),
-            escape(&v.description)
-        ));
+        let initial = initial
+            .map(|i| format!(" initial=\"{i}\""))
+            .unwrap_or_default();
         let start = v
             .start
             .as_ref()
             .map(|s| format!(" start=\"{}\"", escape(s)))
             .unwrap_or_default();
-        let elem = match v.ty {
-            Ty::Real => {
-                let unit = v
-                    .unit
-                    .and_then(unit_def)
-                    .map(|(n, ..)| format!(" unit=\"{}\"", escape(n)))
-                    .unwrap_or_default();
-                format!("<Real{unit}{start}/>")
-            }
-            Ty::Integer => format!("<Integer{start}/>"),
-            Ty::Boolean => format!("<Boolean{start}/>"),
+        let unit = match v.ty {
+            Ty::Real => v
+                .unit
+                .and_then(unit_def)
+                .map(|(n, ..)| format!(" unit=\"{}\"", escape(n)))
+                .unwrap_or_default(),
+            _ => String::new(),
         };
-        x.push_str(&format!("      {elem}\n    </ScalarVariable>\n"));
+        let common = format!(
+            "name=\"{}\" valueReference=\"{vr}\" causality=\"{causality}\" variability=\"{variability}\"{initial} description=\"{}\"",
+            escape(&v.name),
+            escape(&v.description)
+        );
+        if v3 {
+            let elem = match v.ty {
+                Ty::Real => "Float64",
+                Ty::Integer => "Int64",
+                Ty::Boolean => "Boolean",
+            };
+            x.push_str(&format!("    <{elem} {common}{unit}{start}/>\n"));
+        } else {
+            let elem = match v.ty {
+                Ty::Real => "Real",
+                Ty::Integer => "Integer",
+                Ty::Boolean => "Boolean",
+            };
+            x.push_str(&format!(
+                "    <ScalarVariable {common}>\n      <{elem}{unit}{start}/>\n    </ScalarVariable>\n"
+            ));
+        }
     }
-    x.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
-    for i in &outputs {
-        x.push_str(&format!("      <Unknown index=\"{i}\"/>\n"));
+    x.push_str("  </ModelVariables>\n  <ModelStructure>\n");
+    if v3 {
+        for tag in ["Output", "InitialUnknown"] {
+            for i in &outputs {
+                x.push_str(&format!("    <{tag} valueReference=\"{i}\"/>\n"));
+            }
+        }
+    } else {
+        for tag in ["Outputs", "InitialUnknowns"] {
+            x.push_str(&format!("    <{tag}>\n"));
+            for i in &outputs {
+                x.push_str(&format!("      <Unknown index=\"{i}\"/>\n"));
+            }
+            x.push_str(&format!("    </{tag}>\n"));
+        }
     }
-    x.push_str("    </Outputs>\n    <InitialUnknowns>\n");
-    for i in &outputs {
-        x.push_str(&format!("      <Unknown index=\"{i}\"/>\n"));
-    }
-    x.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
+    x.push_str("  </ModelStructure>\n</fmiModelDescription>\n");
     x
 }

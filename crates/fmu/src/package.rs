@@ -1,5 +1,6 @@
 //! Packs an FMU: `modelDescription.xml`, the binary for this platform
-//! (`binaries/<platform>/drivelab_fmu.so`, built from this crate as a `cdylib`), and the
+//! (`binaries/<platform>/drivelab_fmu.so`, built from this crate as a `cdylib`; the platform
+//! folder is FMI 2.0's `linux64` or FMI 3.0's `x86_64-linux`), and the
 //! resources the binary reads at instantiation (`vehicle.toml`, `cycle.csv`, `guid`). The
 //! archive is written to a temporary file beside the target and renamed, so a failed export
 //! never leaves a half-written FMU.
@@ -7,18 +8,30 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::description::{self, About, MODEL_IDENTIFIER};
+use crate::description::{self, About, FmiVersion, MODEL_IDENTIFIER};
 use crate::instance::Instance;
 
 /// The FMI platform folder of this build and the binary's name inside the FMU
-/// (`<modelIdentifier>.so`, no `lib` prefix).
-pub fn platform() -> (&'static str, String) {
-    let folder = match (std::env::consts::OS, std::env::consts::ARCH) {
-        ("linux", "x86_64") => "linux64",
-        ("linux", "x86") => "linux32",
-        ("macos", _) => "darwin64",
-        ("windows", "x86_64") => "win64",
-        _ => "unknown",
+/// (`<modelIdentifier>.so`, no `lib` prefix). FMI 3.0 names the folder by the platform tuple
+/// `<arch>-<os>`.
+pub fn platform(version: FmiVersion) -> (String, String) {
+    let (os, arch) = (std::env::consts::OS, std::env::consts::ARCH);
+    let folder = match version {
+        FmiVersion::V2 => match (os, arch) {
+            ("linux", "x86_64") => "linux64",
+            ("linux", "x86") => "linux32",
+            ("macos", _) => "darwin64",
+            ("windows", "x86_64") => "win64",
+            _ => "unknown",
+        }
+        .to_string(),
+        FmiVersion::V3 => {
+            let os = match os {
+                "macos" => "darwin",
+                o => o,
+            };
+            format!("{arch}-{os}")
+        }
     };
     (
         folder,
@@ -58,12 +71,21 @@ pub fn find_library(exe: &Path) -> Result<PathBuf, String> {
 const MAX_LIBRARY_BYTES: u64 = 512 << 20;
 
 /// The FMI functions an FMU binary must export (their names are in its symbol table).
-const REQUIRED_SYMBOLS: [&str; 3] = ["fmi2Instantiate", "fmi2DoStep", "fmi2FreeInstance"];
+fn required_symbols(version: FmiVersion) -> [&'static str; 3] {
+    match version {
+        FmiVersion::V2 => ["fmi2Instantiate", "fmi2DoStep", "fmi2FreeInstance"],
+        FmiVersion::V3 => [
+            "fmi3InstantiateCoSimulation",
+            "fmi3DoStep",
+            "fmi3FreeInstance",
+        ],
+    }
+}
 
 /// Reads the FMU binary, refusing what is not one: a file that is no shared library of this
-/// platform (by its magic number) or that does not export the FMI 2.0 functions. (`--library
-/// /etc/passwd` once packed any file.)
-pub fn read_library(path: &Path) -> Result<Vec<u8>, String> {
+/// platform (by its magic number) or that does not export the functions of the FMI version.
+/// (`--library /etc/passwd` once packed any file.)
+pub fn read_library(path: &Path, version: FmiVersion) -> Result<Vec<u8>, String> {
     let name = path.display();
     let meta = std::fs::metadata(path).map_err(|e| format!("{name}: {e}"))?;
     if !meta.is_file() || meta.len() > MAX_LIBRARY_BYTES {
@@ -87,12 +109,13 @@ pub fn read_library(path: &Path) -> Result<Vec<u8>, String> {
             std::env::consts::DLL_SUFFIX
         ));
     }
-    if let Some(missing) = REQUIRED_SYMBOLS
+    if let Some(missing) = required_symbols(version)
         .iter()
         .find(|s| !lib.windows(s.len()).any(|w| w == s.as_bytes()))
     {
         return Err(format!(
-            "{name}: a shared library, but it exports no `{missing}`: not an FMI 2.0 FMU binary"
+            "{name}: a shared library, but it exports no `{missing}`: not an FMI {} FMU binary",
+            version.label()
         ));
     }
     Ok(lib)
@@ -105,6 +128,7 @@ pub struct Export<'a> {
     pub cycle_name: &'a str,
     pub cycle_csv: &'a str,
     pub library: &'a Path,
+    pub version: FmiVersion,
 }
 
 /// Writes the FMU to `out`; returns the number of variables.
@@ -115,8 +139,10 @@ pub fn export(e: &Export, out: &Path) -> Result<usize, String> {
         .map_err(|err| err.to_string())?
         .duration();
     let about = format!(
-        "drivelab vehicle {} on cycle {} (FMI 2.0 co-simulation; internal fixed step, sub-stepped)",
-        e.model_name, e.cycle_name
+        "drivelab vehicle {} on cycle {} (FMI {} co-simulation; internal fixed step, sub-stepped)",
+        e.model_name,
+        e.cycle_name,
+        e.version.label()
     );
     let xml = description::model_description(
         &About {
@@ -126,9 +152,10 @@ pub fn export(e: &Export, out: &Path) -> Result<usize, String> {
             stop_time_s: stop,
         },
         &inst.vars,
+        e.version,
     );
-    let lib = read_library(e.library)?;
-    let (folder, file) = platform();
+    let lib = read_library(e.library, e.version)?;
+    let (folder, file) = platform(e.version);
     let dir = out
         .parent()
         .filter(|p| !p.as_os_str().is_empty())

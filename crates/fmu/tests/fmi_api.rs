@@ -7,35 +7,11 @@
 use std::ffi::{c_uint, c_void, CString};
 
 use drivelab_fmu::api::*;
-use drivelab_fmu::description;
 use drivelab_fmu::instance::Instance;
 use drivelab_sim::{RunConfig, Simulation};
 
-const CYCLE: &str = "time_s,speed_kmh\n0,0\n5,0\n25,30\n45,30\n60,0\n70,0\n";
-
-struct Fmu {
-    _dir: tempfile::TempDir,
-    url: CString,
-    guid: CString,
-    vehicle: String,
-}
-
-fn setup() -> Fmu {
-    let params = drivelab_io::vehicle_file::load_vehicle("city-bus").unwrap();
-    let vehicle = drivelab_io::vehicle_file::to_toml(&params).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let guid = description::guid(&vehicle, CYCLE);
-    std::fs::write(dir.path().join("vehicle.toml"), &vehicle).unwrap();
-    std::fs::write(dir.path().join("cycle.csv"), CYCLE).unwrap();
-    std::fs::write(dir.path().join("guid"), &guid).unwrap();
-    let url = url::Url::from_directory_path(dir.path()).unwrap();
-    Fmu {
-        url: CString::new(url.as_str()).unwrap(),
-        guid: CString::new(guid).unwrap(),
-        _dir: dir,
-        vehicle,
-    }
-}
+mod common;
+use common::*;
 
 fn instantiate(f: &Fmu, guid: &CString, kind: i32) -> *mut c_void {
     let name = c"bus";
@@ -50,10 +26,6 @@ fn instantiate(f: &Fmu, guid: &CString, kind: i32) -> *mut c_void {
             0,
         )
     }
-}
-
-fn vr(inst: &Instance, name: &str) -> c_uint {
-    inst.vars.iter().position(|v| v.name == name).unwrap() as c_uint
 }
 
 fn component(c: *mut c_void) -> &'static Component {

@@ -1,6 +1,6 @@
 //! What the report derives from a trace: the altitude from the road grade, the cumulative
-//! fuel, the time share of each gear, and runs aligned by the distance driven or by their
-//! stops.
+//! fuel, the time share of each gear, and runs aligned by the distance driven, by their
+//! stops or by their gear shifts.
 //!
 //! # Equations
 //! - Altitude: `z(s) = Σ (grade_i / 100) · Δs_i` over the distance driven (`Vehicle_Distance_m`),
@@ -20,6 +20,13 @@
 //!   `t_b = t_b,k + (t − t_a,k)·(t_b,k+1 − t_b,k)/(t_a,k+1 − t_a,k)`, after the last one
 //!   with slope 1. So each stretch between two stops is compared from end to end whatever
 //!   the pace; `compare --align stops` gives each leg's duration, distance and fuel.
+//! - **Aligned by shifts** (events): a shift is a change of the engaged gear
+//!   (`Gearbox_Gear_1`, rounded; neutral in between is passed over), at the first sample in
+//!   the new gear. Two runs' shifts are
+//!   the same shift where they go between the same gears within 100 m of each other,
+//!   matched in order (a shift only one run makes, a skipped gear, a hunt, is left out).
+//!   The starts and each matched shift's time are the anchors, mapped as for stops; `compare
+//!   --align shifts` gives where, when and at what speed each run makes each shift.
 
 use drivelab_core::trace::Trace;
 
@@ -152,18 +159,23 @@ pub fn stops(t: &Trace) -> Option<Vec<Stop>> {
     Some(out)
 }
 
-/// The stops two runs make at the same place: pairs (index in `a`, index in `b`), in order,
-/// each within [`SAME_STOP_M`]. A stop only one run makes (a driver's extra stop, a stop the
-/// other rolled through) is left out.
-pub fn match_stops(a: &[Stop], b: &[Stop]) -> Vec<(usize, usize)> {
+/// Events of two runs matched in order by place: pairs (index in `a`, index in `b`) of
+/// events of the same kind (`same`) within `within_m` of each other. Where two events do not
+/// match, the one further back is skipped.
+fn match_in_order(
+    a: &[f64],
+    b: &[f64],
+    within_m: f64,
+    same: impl Fn(usize, usize) -> bool,
+) -> Vec<(usize, usize)> {
     let (mut i, mut j, mut out) = (0, 0, Vec::new());
     while i < a.len() && j < b.len() {
-        let d = a[i].at_m - b[j].at_m;
-        if d.abs() <= SAME_STOP_M {
+        let d = a[i] - b[j];
+        if d.abs() <= within_m && same(i, j) {
             out.push((i, j));
             i += 1;
             j += 1;
-        } else if d < 0.0 {
+        } else if d <= 0.0 {
             i += 1;
         } else {
             j += 1;
@@ -172,25 +184,120 @@ pub fn match_stops(a: &[Stop], b: &[Stop]) -> Vec<(usize, usize)> {
     out
 }
 
+/// The stops two runs make at the same place: pairs (index in `a`, index in `b`), in order,
+/// each within [`SAME_STOP_M`]. A stop only one run makes (a driver's extra stop, a stop the
+/// other rolled through) is left out.
+pub fn match_stops(a: &[Stop], b: &[Stop]) -> Vec<(usize, usize)> {
+    let at = |x: &[Stop]| x.iter().map(|s| s.at_m).collect::<Vec<_>>();
+    match_in_order(&at(a), &at(b), SAME_STOP_M, |_, _| true)
+}
+
+/// The events of the base run that every other run has too, each with its index in every
+/// other run.
+fn common<E>(
+    base: &[E],
+    others: &[Vec<E>],
+    pair: impl Fn(&[E], &[E]) -> Vec<(usize, usize)>,
+) -> Vec<(usize, Vec<usize>)> {
+    let maps: Vec<_> = others.iter().map(|o| pair(base, o)).collect();
+    (0..base.len())
+        .filter_map(|i| {
+            let js = maps
+                .iter()
+                .map(|m| m.iter().find(|(a, _)| *a == i).map(|(_, j)| *j))
+                .collect::<Option<Vec<_>>>()?;
+            Some((i, js))
+        })
+        .collect()
+}
+
 /// The stops of `base` that every run of `others` makes too, each with its index in every
 /// other run (None where a run has no speed or distance trace).
 pub fn common_stops(base: &Trace, others: &[&Trace]) -> Option<Vec<(usize, Vec<usize>)>> {
     let sb = stops(base)?;
-    let maps = others
+    let so = others
         .iter()
-        .map(|o| Some(match_stops(&sb, &stops(o)?)))
+        .map(|o| stops(o))
         .collect::<Option<Vec<_>>>()?;
-    Some(
-        (0..sb.len())
-            .filter_map(|i| {
-                let js = maps
-                    .iter()
-                    .map(|m| m.iter().find(|(a, _)| *a == i).map(|(_, j)| *j))
-                    .collect::<Option<Vec<_>>>()?;
-                Some((i, js))
-            })
-            .collect(),
-    )
+    Some(common(&sb, &so, match_stops))
+}
+
+/// Two runs' shifts between the same gears this close to each other, m, are the same shift.
+pub const SAME_SHIFT_M: f64 = 100.0;
+
+/// A gear shift of a run: when and where the new gear was first recorded, and the gears.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shift {
+    pub at_s: f64,
+    pub at_m: f64,
+    pub from: i64,
+    pub to: i64,
+}
+
+/// The run's gear shifts, in order (None without gear and distance traces): each change of
+/// the engaged gear, at the first sample in the new one. Neutral (gear 0) is passed over, so
+/// an AMT's 1 → 0 → 2 is one shift 1→2, and a stop in neutral between two stretches in 1st is
+/// none.
+pub fn shifts(t: &Trace) -> Option<Vec<Shift>> {
+    let (g, s) = (t.column(GEAR)?, t.column(DISTANCE)?);
+    let n = g.len().min(s.len()).min(t.time.len());
+    let mut engaged: Option<i64> = None;
+    let mut out = Vec::new();
+    for i in 0..n {
+        let gear = g[i].round() as i64;
+        if gear == 0 {
+            continue;
+        }
+        match engaged {
+            Some(from) if from != gear => out.push(Shift {
+                at_s: t.time[i],
+                at_m: s[i],
+                from,
+                to: gear,
+            }),
+            _ => {}
+        }
+        engaged = Some(gear);
+    }
+    Some(out)
+}
+
+/// The shifts two runs make between the same gears at about the same place: pairs (index in
+/// `a`, index in `b`), in order, each within [`SAME_SHIFT_M`].
+pub fn match_shifts(a: &[Shift], b: &[Shift]) -> Vec<(usize, usize)> {
+    let at = |x: &[Shift]| x.iter().map(|s| s.at_m).collect::<Vec<_>>();
+    match_in_order(&at(a), &at(b), SAME_SHIFT_M, |i, j| {
+        (a[i].from, a[i].to) == (b[j].from, b[j].to)
+    })
+}
+
+/// The shifts of `base` that every run of `others` makes too, each with its index in every
+/// other run (None where a run has no gear or distance trace).
+pub fn common_shifts(base: &Trace, others: &[&Trace]) -> Option<Vec<(usize, Vec<usize>)>> {
+    let sb = shifts(base)?;
+    let so = others
+        .iter()
+        .map(|o| shifts(o))
+        .collect::<Option<Vec<_>>>()?;
+    Some(common(&sb, &so, match_shifts))
+}
+
+/// Adds an anchor if it is strictly later than the last in both runs.
+fn push_anchor(anchors: &mut Vec<(f64, f64)>, p: (f64, f64)) {
+    let last = anchors[anchors.len() - 1];
+    if p.0 > last.0 && p.1 > last.1 {
+        anchors.push(p);
+    }
+}
+
+/// Time anchors aligned by shifts: both starts, then the time of each shift both make.
+pub fn shift_anchors(base: &Trace, run: &Trace) -> Option<Vec<(f64, f64)>> {
+    let (sa, sb) = (shifts(base)?, shifts(run)?);
+    let mut anchors = vec![(*base.time.first()?, *run.time.first()?)];
+    for (i, j) in match_shifts(&sa, &sb) {
+        push_anchor(&mut anchors, (sa[i].at_s, sb[j].at_s));
+    }
+    Some(anchors)
 }
 
 /// Time anchors (base run's time, other run's time): both starts, then the arrival and the
@@ -199,21 +306,14 @@ pub fn stop_anchors(base: &Trace, run: &Trace) -> Option<Vec<(f64, f64)>> {
     let (sa, sb) = (stops(base)?, stops(run)?);
     let mut anchors = vec![(*base.time.first()?, *run.time.first()?)];
     for (i, j) in match_stops(&sa, &sb) {
-        for p in [
-            (sa[i].arrive_s, sb[j].arrive_s),
-            (sa[i].depart_s, sb[j].depart_s),
-        ] {
-            let last = anchors[anchors.len() - 1];
-            if p.0 > last.0 && p.1 > last.1 {
-                anchors.push(p);
-            }
-        }
+        push_anchor(&mut anchors, (sa[i].arrive_s, sb[j].arrive_s));
+        push_anchor(&mut anchors, (sa[i].depart_s, sb[j].depart_s));
     }
     Some(anchors)
 }
 
-/// **Aligned by stops**: the other run's time at each base time of `grid`, linear between
-/// the anchors ([`stop_anchors`]) and, after the last, the same time elapsed since it; None
+/// **Aligned by events**: the other run's time at each base time of `grid`, linear between
+/// the anchors ([`stop_anchors`], [`shift_anchors`]) and, after the last, the same time elapsed since it; None
 /// before the other run's start or beyond its end (`run_end`).
 pub fn times_at_base_times(anchors: &[(f64, f64)], run_end: f64, grid: &[f64]) -> Vec<Option<f64>> {
     let Some(&first) = anchors.first() else {
@@ -236,6 +336,68 @@ pub fn times_at_base_times(anchors: &[(f64, f64)], run_end: f64, grid: &[f64]) -
                 }
             };
             (tr <= run_end).then_some(tr)
+        })
+        .collect()
+}
+
+/// An axis runs are drawn on together.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    /// Each run's own clock.
+    Time,
+    /// The distance driven.
+    Distance,
+    /// The first run's clock, the others aligned at the stops they share.
+    Stops,
+    /// The first run's clock, the others aligned at the shifts they share.
+    Shifts,
+}
+
+impl Axis {
+    /// The axis as the user names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Time => "time",
+            Self::Distance => "distance",
+            Self::Stops => "stops",
+            Self::Shifts => "shifts",
+        }
+    }
+}
+
+impl std::str::FromStr for Axis {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "time" => Self::Time,
+            "distance" => Self::Distance,
+            "stops" => Self::Stops,
+            "shifts" => Self::Shifts,
+            _ => {
+                return Err(format!(
+                    "axis \"{s}\": expected time, distance, stops or shifts"
+                ))
+            }
+        })
+    }
+}
+
+/// Each run's own time at each point of `grid` on `axis` (s, or m on the distance axis; the
+/// first run is the base of the event axes). None for a run without the signals the axis
+/// needs; None at a point where the run has no such time.
+pub fn run_times(axis: Axis, runs: &[&Trace], grid: &[f64]) -> Vec<Option<Vec<Option<f64>>>> {
+    runs.iter()
+        .map(|r| {
+            let end = r.time.last().copied()?;
+            let mapped = |anchors: Option<Vec<(f64, f64)>>| {
+                anchors.map(|a| times_at_base_times(&a, end, grid))
+            };
+            match axis {
+                Axis::Time => Some(grid.iter().map(|&t| Some(t)).collect()),
+                Axis::Distance => times_at_distances(r, grid),
+                Axis::Stops => mapped(stop_anchors(runs.first()?, r)),
+                Axis::Shifts => mapped(shift_anchors(runs.first()?, r)),
+            }
         })
         .collect()
 }
@@ -465,5 +627,97 @@ mod tests {
         assert!((fuel - total).abs() < 1e-9, "{fuel} vs {total}");
         // The 100 m stretch is the second leg (the first is the rest at the start).
         assert!((l[1].distance_m - 100.0).abs() < 1e-9, "{l:?}");
+    }
+
+    /// A run at 1 Hz at 10 m/s, in the gears given per second.
+    fn geared(gears: &[f64]) -> Trace {
+        let n = gears.len();
+        trace(
+            (0..n).map(|i| i as f64).collect(),
+            vec![
+                (GEAR, gears.to_vec()),
+                (DISTANCE, (0..n).map(|i| 10.0 * i as f64).collect()),
+                (SPEED, vec![36.0; n]),
+            ],
+        )
+    }
+
+    #[test]
+    fn shifts_are_changes_of_the_engaged_gear_at_its_first_sample() {
+        // Neutral first (no shift into the first gear), an AMT's 1 → 0 → 2, 2 → 3, 3 → 2,
+        // then a stop in neutral and on in 2nd (no shift).
+        let sh = shifts(&geared(&[0.0, 1.0, 1.0, 0.0, 2.0, 3.0, 2.0, 0.0, 0.0, 2.0])).unwrap();
+        assert_eq!(
+            sh,
+            vec![
+                Shift {
+                    at_s: 4.0,
+                    at_m: 40.0,
+                    from: 1,
+                    to: 2
+                },
+                Shift {
+                    at_s: 5.0,
+                    at_m: 50.0,
+                    from: 2,
+                    to: 3
+                },
+                Shift {
+                    at_s: 6.0,
+                    at_m: 60.0,
+                    from: 3,
+                    to: 2
+                },
+            ]
+        );
+        assert!(shifts(&drive(&[0.0, 1.0])).is_none(), "no gear trace");
+    }
+
+    #[test]
+    fn shifts_match_by_gears_and_place_and_map_the_time_between_them() {
+        // a: 1→2 at 20 m, 2→3 at 60 m, 3→4 at 150 m (1 s each 10 m).
+        let mut ga = vec![1.0; 2];
+        ga.extend(vec![2.0; 4]);
+        ga.extend(vec![3.0; 9]);
+        ga.extend(vec![4.0; 10]);
+        let a = geared(&ga);
+        // b: half the pace (5 m/s); 1→2 at 30 m, a 2→4 skip at 70 m that a does not make, 4→3
+        // at 100 m, 3→4 at 180 m (more than 100 m from a's 2→3, within it of a's 3→4).
+        let mut gb = vec![1.0; 6];
+        gb.extend(vec![2.0; 8]);
+        gb.extend(vec![4.0; 6]);
+        gb.extend(vec![3.0; 16]);
+        gb.extend(vec![4.0; 10]);
+        let n = gb.len();
+        let b = trace(
+            (0..n).map(|i| i as f64).collect(),
+            vec![
+                (GEAR, gb),
+                (DISTANCE, (0..n).map(|i| 5.0 * i as f64).collect()),
+            ],
+        );
+        let (sa, sb) = (shifts(&a).unwrap(), shifts(&b).unwrap());
+        assert_eq!(sb.len(), 4);
+        // 1→2 (20 m vs 30 m) and 3→4 (150 m vs 180 m) match; b's 2→4 and 4→3 and a's 2→3
+        // do not.
+        assert_eq!(match_shifts(&sa, &sb), vec![(0, 0), (2, 3)]);
+        let anchors = shift_anchors(&a, &b).unwrap();
+        assert_eq!(anchors, vec![(0.0, 0.0), (2.0, 6.0), (15.0, 36.0)]);
+        let tb = times_at_base_times(&anchors, 45.0, &[2.0, 8.5, 15.0, 20.0, 30.0]);
+        assert_eq!(
+            tb,
+            vec![Some(6.0), Some(21.0), Some(36.0), Some(41.0), None]
+        );
+        // Against itself every shift matches, and the mapping is the identity.
+        let own = shift_anchors(&a, &a).unwrap();
+        assert_eq!(own.len(), 1 + sa.len());
+        let grid: Vec<f64> = (0..25).map(f64::from).collect();
+        let back = times_at_base_times(&own, 24.0, &grid);
+        assert!(grid.iter().zip(&back).all(|(t, u)| Some(*t) == *u));
+        // The shifts both make, with the index in the other run.
+        assert_eq!(
+            common_shifts(&a, &[&b]).unwrap(),
+            vec![(0, vec![0]), (2, vec![3])]
+        );
     }
 }

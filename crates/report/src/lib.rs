@@ -154,6 +154,97 @@ fn sample(time: &[f64], y: &[f64], t: f64) -> Option<f64> {
     Some(y[i - 1] + f * (y[i] - y[i - 1]))
 }
 
+/// Signals of several runs on one axis ([`derived::Axis`]): the axis's points and, per
+/// signal, each run's values there (None where it has none).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Aligned {
+    /// s, or km on the distance axis.
+    pub x: Vec<f64>,
+    pub x_label: &'static str,
+    /// `series[signal][run][point]`.
+    pub series: Vec<Vec<Vec<Option<f64>>>>,
+}
+
+/// `signals` of every run on `axis`, at most `max_points` points: on the time axis a uniform
+/// grid from the earliest start to the latest end; on the distance axis one from 0 to the
+/// farthest distance; on the event axes the first run's samples (decimated), every other run
+/// at its own time aligned at the events they share. A run without a signal, or without
+/// what the axis needs, is an error (its index and the reason).
+pub fn aligned(
+    runs: &[&Trace],
+    signals: &[&str],
+    axis: derived::Axis,
+    max_points: usize,
+) -> Result<Aligned, (usize, String)> {
+    use derived::Axis;
+    let n = max_points.max(2);
+    let uniform = |a: f64, b: f64| -> Vec<f64> {
+        (0..n)
+            .map(|k| a + (b - a) * k as f64 / (n - 1) as f64)
+            .collect()
+    };
+    let span = |f: fn(&Trace) -> Option<f64>, pick: fn(f64, f64) -> f64, init: f64| {
+        runs.iter().filter_map(|t| f(t)).fold(init, pick)
+    };
+    let grid = match axis {
+        Axis::Time => uniform(
+            span(|t| t.time.first().copied(), f64::min, f64::INFINITY),
+            span(|t| t.time.last().copied(), f64::max, f64::NEG_INFINITY),
+        ),
+        Axis::Distance => uniform(
+            0.0,
+            span(
+                |t| t.column(derived::DISTANCE)?.last().copied(),
+                f64::max,
+                0.0,
+            ),
+        ),
+        Axis::Stops | Axis::Shifts => {
+            let base = runs.first().map_or(&[][..], |t| &t.time[..]);
+            let stride = base.len().div_ceil(n).max(1);
+            base.iter().step_by(stride).copied().collect()
+        }
+    };
+    let needs = match axis {
+        Axis::Time => "",
+        Axis::Distance => derived::DISTANCE,
+        Axis::Stops => "Vehicle_Speed_kmh and Vehicle_Distance_m",
+        Axis::Shifts => "Gearbox_Gear_1 and Vehicle_Distance_m",
+    };
+    let times = derived::run_times(axis, runs, &grid);
+    let series = signals
+        .iter()
+        .map(|signal| {
+            runs.iter()
+                .zip(&times)
+                .enumerate()
+                .map(|(k, (t, at))| {
+                    let col = t
+                        .column(signal)
+                        .ok_or_else(|| (k, format!("no signal {signal} in its trace")))?;
+                    let at = at.as_ref().ok_or_else(|| {
+                        (
+                            k,
+                            format!("the {} axis needs {needs} in its trace", axis.name()),
+                        )
+                    })?;
+                    Ok(at
+                        .iter()
+                        .map(|x| x.and_then(|x| sample(&t.time, col, x)))
+                        .collect())
+                })
+                .collect::<Result<Vec<Vec<Option<f64>>>, _>>()
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let (x, x_label) = match axis {
+        Axis::Time => (grid, "time s"),
+        Axis::Distance => (grid.iter().map(|d| d / 1000.0).collect(), "distance km"),
+        Axis::Stops => (grid, "time s (first run, aligned at stops)"),
+        Axis::Shifts => (grid, "time s (first run, aligned at shifts)"),
+    };
+    Ok(Aligned { x, x_label, series })
+}
+
 /// Derived charts: (title, unit, how a run's column is made).
 type Derive = fn(&Trace) -> Option<Vec<f64>>;
 const DERIVED: &[(&str, &str, Derive)] = &[
@@ -195,11 +286,12 @@ fn chart_lines(runs: &[RunData]) -> Vec<Lines<'_>> {
     out
 }
 
-/// Each chart on three common axes: the time grid of the longest run (decimated); a
+/// Each chart on four common axes: the time grid of the longest run (decimated); a
 /// distance grid (km) on which every run is sampled where it first reached each distance
 /// ([`derived::times_at_distances`]; null where a run has no distance trace or ended before);
-/// and the same time grid as the first run's clock, every other run sampled at its own time
-/// aligned at the stops both make ([`derived::times_at_base_times`]).
+/// and twice the same time grid as the first run's clock, every other run sampled at its own
+/// time aligned at the stops both make, or at the shifts both make
+/// ([`derived::times_at_base_times`]).
 fn charts(runs: &[RunData]) -> Value {
     let longest = runs
         .iter()
@@ -221,22 +313,14 @@ fn charts(runs: &[RunData]) -> Value {
     let dgrid: Vec<f64> = (0..n_d)
         .map(|k| far * k as f64 / (n_d - 1) as f64)
         .collect();
-    let at_d: Vec<Option<Vec<Option<f64>>>> = runs
-        .iter()
-        .map(|r| derived::times_at_distances(&r.trace, &dgrid))
-        .collect();
-    // Aligned by stops: each run's time at each time of the grid on the first run's clock.
-    let at_e: Vec<Option<Vec<Option<f64>>>> = runs
-        .iter()
-        .map(|r| {
-            let end = r.trace.time.last().copied()?;
-            derived::stop_anchors(&runs[0].trace, &r.trace)
-                .map(|a| derived::times_at_base_times(&a, end, &grid))
-        })
-        .collect();
+    let traces: Vec<&Trace> = runs.iter().map(|r| &r.trace).collect();
+    let at_d = derived::run_times(derived::Axis::Distance, &traces, &dgrid);
+    let at_e = derived::run_times(derived::Axis::Stops, &traces, &grid);
+    let at_s = derived::run_times(derived::Axis::Shifts, &traces, &grid);
     let index_of = |tr: &Trace| runs.iter().position(|r| std::ptr::eq(&r.trace, tr));
     let at_of = |tr: &Trace| index_of(tr).and_then(|i| at_d[i].as_ref());
     let at_e_of = |tr: &Trace| index_of(tr).and_then(|i| at_e[i].as_ref());
+    let at_s_of = |tr: &Trace| index_of(tr).and_then(|i| at_s[i].as_ref());
     let num = |v: Option<f64>| v.map_or(Value::Null, |v| json!(v));
     let out: Vec<Value> = chart_lines(runs)
         .into_iter()
@@ -258,8 +342,14 @@ fn charts(runs: &[RunData]) -> Value {
                         }
                     };
                     let yd = at_times(at_of(tr), dgrid.len());
+                    // The first run is the clock of the event axes: its values there are its
+                    // own (null: the page draws `data`), which halves a single run's page.
+                    if index_of(tr) == Some(0) {
+                        return json!({"label": label, "data": ys, "data_d": yd, "data_e": null, "data_s": null, "dash": dash});
+                    }
                     let ye = at_times(at_e_of(tr), grid.len());
-                    json!({"label": label, "data": ys, "data_d": yd, "data_e": ye, "dash": dash})
+                    let ysh = at_times(at_s_of(tr), grid.len());
+                    json!({"label": label, "data": ys, "data_d": yd, "data_e": ye, "data_s": ysh, "dash": dash})
                 })
                 .collect();
             json!({"title": c.title, "unit": c.unit, "x": grid, "xd": dgrid.iter().map(|d| d / 1000.0).collect::<Vec<_>>(), "series": series})
@@ -478,7 +568,9 @@ mod tests {
                 .map(Value::as_f64)
                 .collect()
         };
-        let (a, b_time, b_stops) = (col(0, "data_e"), col(1, "data"), col(1, "data_e"));
+        // The first run is the clock: on the stops axis it is drawn from its own data.
+        assert!(series[0]["data_e"].is_null() && series[0]["data_s"].is_null());
+        let (a, b_time, b_stops) = (col(0, "data"), col(1, "data"), col(1, "data_e"));
         // Run a's stop, 13–16 s on its clock: run b is at rest there on the stops axis,
         // not on the time axis (it is still driving then).
         for (k, &t) in x.iter().enumerate() {
@@ -488,6 +580,92 @@ mod tests {
                 assert_eq!(b_time[k], Some(18.0), "t = {t}");
             }
         }
+    }
+
+    #[test]
+    fn a_slower_run_is_drawn_in_its_own_gear_on_the_shifts_axis() {
+        // Run a at 36 km/h shifts 1→2 at 50 m (5 s) and 2→3 at 120 m (12 s); run b at
+        // 18 km/h makes the same shifts at the same places, at 10 s and 24 s.
+        let geared = |name: &str, v: f64, n: usize, at: [usize; 2]| {
+            let mut r = run(name, &vec![v; n]);
+            let gear = (0..n)
+                .map(|i| 1.0 + f64::from(u8::from(i >= at[0]) + u8::from(i >= at[1])))
+                .collect();
+            r.trace.names.push(derived::GEAR.into());
+            r.trace.columns.push(gear);
+            r.trace.names.push(derived::DISTANCE.into());
+            r.trace
+                .columns
+                .push((0..n).map(|i| i as f64 * v / 3.6).collect());
+            r
+        };
+        let runs = [
+            geared("a", 36.0, 20, [5, 12]),
+            geared("b", 18.0, 40, [10, 24]),
+        ];
+        let c = charts(&runs);
+        let gear = c
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["title"] == "Gear")
+            .unwrap();
+        let x = gear["x"].as_array().unwrap();
+        let b = &gear["series"].as_array().unwrap()[1];
+        for (k, t) in x.iter().enumerate() {
+            let t = t.as_f64().unwrap();
+            let (own, aligned) = (b["data"][k].as_f64(), b["data_s"][k].as_f64());
+            let a_gear = 1.0 + f64::from(u8::from(t >= 5.0) + u8::from(t >= 12.0));
+            // Past a's last shift b runs on at its own pace: it ends 15 s after it, at 27 s.
+            let expect = (t <= 27.0).then_some(a_gear);
+            assert_eq!(aligned, expect, "t = {t}: b in a's gear on the shifts axis");
+            if (5.0..10.0).contains(&t) {
+                assert_eq!(own, Some(1.0), "t = {t}: still in 1st on its own clock");
+            }
+        }
+    }
+
+    #[test]
+    fn aligned_puts_every_run_on_one_axis_and_names_what_is_missing() {
+        // a: 20 s at 36 km/h; b: 40 s at 18 km/h (the same 200 m).
+        let with_s = |mut r: RunData, v: f64| {
+            let n = r.trace.time.len();
+            r.trace.names.push(derived::DISTANCE.into());
+            r.trace
+                .columns
+                .push((0..n).map(|i| i as f64 * v / 3.6).collect());
+            r
+        };
+        let (a, b) = (
+            with_s(run("a", &[36.0; 21]), 36.0),
+            with_s(run("b", &[18.0; 41]), 18.0),
+        );
+        let runs = [&a.trace, &b.trace];
+        let speed = ["Vehicle_Speed_kmh"];
+        let t = aligned(&runs, &speed, derived::Axis::Time, 5).unwrap();
+        assert_eq!(t.x, vec![0.0, 10.0, 20.0, 30.0, 40.0], "both runs' span");
+        assert_eq!(
+            t.series[0][0],
+            vec![Some(36.0), Some(36.0), Some(36.0), None, None]
+        );
+        assert_eq!(t.series[0][1], vec![Some(18.0); 5]);
+        let two = ["Vehicle_Speed_kmh", "Engine_Speed_rpm"];
+        let d = aligned(&runs, &two, derived::Axis::Distance, 3).unwrap();
+        assert_eq!(d.x, vec![0.0, 0.1, 0.2], "km");
+        assert_eq!(d.x_label, "distance km");
+        assert_eq!(d.series.len(), 2);
+        assert_eq!(d.series[1][1], vec![Some(1000.0); 3], "engine speed of b");
+        assert!(d
+            .series
+            .iter()
+            .flatten()
+            .all(|s| s.iter().all(Option::is_some)));
+        let e = aligned(&runs, &["Engine_Oops"], derived::Axis::Time, 5).unwrap_err();
+        assert_eq!(e.0, 0);
+        assert!(e.1.contains("Engine_Oops"), "{}", e.1);
+        let e = aligned(&runs, &speed, derived::Axis::Shifts, 5).unwrap_err();
+        assert!(e.1.contains("shifts axis needs Gearbox_Gear_1"), "{}", e.1);
+        assert!("sideways".parse::<derived::Axis>().is_err());
     }
 
     #[test]

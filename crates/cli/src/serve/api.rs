@@ -56,6 +56,7 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("get", "/api/runs/{id}/report.html"),
     ("get", "/api/compare"),
     ("get", "/api/compare/report.html"),
+    ("get", "/api/compare/aligned"),
     ("get", "/api/files/{*path}"),
 ];
 
@@ -85,6 +86,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/api/runs/{id}/report.html", get(run_report))
         .route("/api/compare", get(compare))
         .route("/api/compare/report.html", get(compare_report))
+        .route("/api/compare/aligned", get(compare_aligned))
         .route("/api/files/{*path}", get(workspace_file))
         .fallback(|| async { ApiError::new(StatusCode::NOT_FOUND, "no such page or API route") })
         .layer(axum::middleware::from_fn(super::guard::guard))
@@ -687,6 +689,32 @@ async fn stream_live(mut socket: WebSocket, s: Arc<AppState>, row: drivelab_io::
     }
 }
 
+/// The `signals` of a trace request: 1–12 names.
+fn signal_names(list: &str) -> Result<Vec<&str>, ApiError> {
+    let names: Vec<&str> = list.split(',').filter(|n| !n.is_empty()).collect();
+    if names.is_empty() || names.len() > 12 {
+        return Err(ApiError::field(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "signals",
+            "expected 1–12 comma-separated signal names",
+        ));
+    }
+    Ok(names)
+}
+
+/// The `max_points` of a trace request: 4–200000, 2000 unless given.
+fn max_points(asked: Option<usize>) -> Result<usize, ApiError> {
+    let max = asked.unwrap_or(2000);
+    if !(4..=200_000).contains(&max) {
+        return Err(ApiError::field(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "max_points",
+            format!("max_points = {max}: expected 4–200000"),
+        ));
+    }
+    Ok(max)
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TraceQuery {
@@ -714,22 +742,8 @@ async fn run_trace(
         }
         let trace = drivelab_io::results::read_trace_csv(&Path::new(&r.dir).join("timeseries.csv"))
             .map_err(ApiError::internal)?;
-        let names: Vec<&str> = q.signals.split(',').filter(|n| !n.is_empty()).collect();
-        if names.is_empty() || names.len() > 12 {
-            return Err(ApiError::field(
-                StatusCode::UNPROCESSABLE_ENTITY,
-                "signals",
-                "expected 1–12 comma-separated signal names",
-            ));
-        }
-        let max = q.max_points.unwrap_or(2000);
-        if !(4..=200_000).contains(&max) {
-            return Err(ApiError::field(
-                StatusCode::UNPROCESSABLE_ENTITY,
-                "max_points",
-                format!("max_points = {max}: expected 4–200000"),
-            ));
-        }
+        let names = signal_names(&q.signals)?;
+        let max = max_points(q.max_points)?;
         let (t, cols) = drivelab_report::decimate::window(
             &trace,
             &names,
@@ -904,6 +918,64 @@ async fn compare(State(s): S, Query(q): Query<Ids>) -> ApiResult {
             })
             .collect();
         Ok(json!({ "runs": runs, "metrics": metrics }))
+    })
+    .await?;
+    Ok(Json(v).into_response())
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AlignedQuery {
+    ids: String,
+    signals: String,
+    axis: Option<String>,
+    max_points: Option<usize>,
+}
+
+/// Signals of one or more done runs on a shared axis: time, distance, or the first run's
+/// clock with the others aligned at the stops or shifts they share
+/// ([`drivelab_report::aligned`]). The UI's comparison and inspector draw from it.
+async fn compare_aligned(State(s): S, Query(q): Query<AlignedQuery>) -> ApiResult {
+    let v = blocking(move || {
+        let runs = done_runs(&s, &q.ids)?;
+        if runs.is_empty() || runs.len() > 12 {
+            return Err(ApiError::field(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "ids",
+                "expected 1–12 comma-separated run ids",
+            ));
+        }
+        let names = signal_names(&q.signals)?;
+        let axis: drivelab_report::derived::Axis = q
+            .axis
+            .as_deref()
+            .unwrap_or("time")
+            .parse()
+            .map_err(|e| ApiError::field(StatusCode::UNPROCESSABLE_ENTITY, "axis", e))?;
+        let max = max_points(q.max_points)?;
+        let traces = runs
+            .iter()
+            .map(|r| {
+                drivelab_io::results::read_trace_csv(&Path::new(&r.dir).join("timeseries.csv"))
+                    .map_err(ApiError::internal)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let refs: Vec<&drivelab_core::trace::Trace> = traces.iter().collect();
+        let a = drivelab_report::aligned(&refs, &names, axis, max).map_err(|(k, e)| {
+            ApiError::field(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "signals",
+                format!("run {}: {e}", runs[k].id),
+            )
+        })?;
+        Ok(json!({
+            "runs": runs.iter().map(|r| r.id).collect::<Vec<_>>(),
+            "signals": names,
+            "axis": axis.name(),
+            "x_label": a.x_label,
+            "x": a.x,
+            "series": a.series,
+        }))
     })
     .await?;
     Ok(Json(v).into_response())

@@ -309,6 +309,54 @@ async fn a_vehicle_saved_from_the_form_runs_and_two_runs_at_once_both_finish() {
         .unwrap();
     let d_fuel = m["delta"][1].as_f64().unwrap();
     assert!((d_fuel - (fuel(&runs[1]) - fuel(&runs[0]))).abs() < 1e-12);
+    // One signal of both on a shared axis: the heavier bus, aligned at the stops both make,
+    // stands still where the first one does; an unknown axis or signal is refused by name.
+    let aligned = |q: &str| {
+        let uri = format!("/api/compare/aligned?ids={},{}&{q}", ids[0], ids[1]);
+        let app = app.clone();
+        async move { call(&app, "GET", &uri, "").await }
+    };
+    for axis in ["time", "distance", "stops", "shifts"] {
+        let (s, a) = aligned(&format!(
+            "signals=Vehicle_Speed_kmh&axis={axis}&max_points=500"
+        ))
+        .await;
+        assert_eq!(s, StatusCode::OK, "{axis}: {a}");
+        assert_eq!(a["axis"], axis);
+        let x = a["x"].as_array().unwrap();
+        assert!(
+            x.len() > 100 && x.len() <= 500,
+            "{axis}: {} points",
+            x.len()
+        );
+        let series = a["series"][0].as_array().unwrap();
+        assert_eq!(series.len(), 2);
+        assert!(series
+            .iter()
+            .all(|s| s.as_array().unwrap().len() == x.len()));
+    }
+    let (_, st) =
+        aligned("signals=Vehicle_Speed_kmh,Gearbox_Gear_1&axis=stops&max_points=4000").await;
+    assert_eq!(st["series"].as_array().unwrap().len(), 2, "two signals");
+    let speeds = &st["series"][0];
+    let (v0, v1) = (speeds[0].as_array().unwrap(), speeds[1].as_array().unwrap());
+    let at_rest = v0
+        .iter()
+        .zip(v1)
+        .filter(|(a, _)| a.as_f64() == Some(0.0))
+        .filter(|(_, b)| b.as_f64().is_some_and(|b| b.abs() < 0.5))
+        .count();
+    let first_rest = v0.iter().filter(|a| a.as_f64() == Some(0.0)).count();
+    assert!(
+        at_rest as f64 > 0.9 * first_rest as f64,
+        "aligned at stops, the second bus rests where the first does: {at_rest} of {first_rest}"
+    );
+    let (s, e) = aligned("signals=Vehicle_Speed_kmh&axis=sideways").await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(e["field"], "axis", "{e}");
+    let (s, e) = aligned("signals=Nope_x_1").await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
+    assert!(e["error"].as_str().unwrap().contains("Nope_x_1"), "{e}");
     // The decimated trace and the export.
     let (s, t) = call(
         &app,

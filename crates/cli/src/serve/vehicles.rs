@@ -5,7 +5,9 @@
 //! # Form fields
 //! Every number and flag of the file outside an array, by its dotted path (`chassis.mass_kg`),
 //! with the unit its key carries (`_kg` → kg) and, as help, the comment the file has on that
-//! line (the presets say where each value comes from). There is no second list of ranges: a
+//! line (the presets say where each value comes from). Every array of numbers too (gear
+//! ratios, the full-load and friction curves, the fuel map's rows: kind `array`, its value a
+//! JSON array, nested for a map), edited as a table of cells. There is no second list of ranges: a
 //! value is checked by [`drivelab_io::vehicle_file::parse_vehicle`], the reader `drivelab run`
 //! uses, and its message is shown next to the field it names.
 //!
@@ -33,7 +35,7 @@ pub struct Entry {
 #[derive(Debug, Clone, Serialize)]
 pub struct Field {
     pub path: String,
-    /// `number`, `integer` or `boolean`.
+    /// `number`, `integer`, `boolean` or `array` (of numbers, or of arrays of numbers).
     pub kind: &'static str,
     pub value: Value,
     pub unit: String,
@@ -166,7 +168,13 @@ const KEY_UNITS: &[(&str, &str)] = &[
     ("pct", "%"),
     ("v", "V"),
     ("a", "A"),
+    ("ah", "A·h"),
+    ("ohm", "Ω"),
     ("k", "K"),
+    ("hz", "Hz"),
+    ("kgm2", "kg·m²"),
+    ("rad", "rad"),
+    ("radps", "rad/s"),
 ];
 
 fn key_unit(word: &str) -> Option<&'static str> {
@@ -185,8 +193,15 @@ fn unit_of(key: &str) -> String {
             None => String::new(),
         };
     }
+    // The signal unit tokens first (`_rpm` → 1/min, as the bus names it), then the
+    // vehicle file's own lower-case words (`_nm`, `_w`, `_k`, `_hz`, `cda_m2`).
     key.rsplit_once('_')
-        .and_then(|(_, u)| UnitToken::parse(u).map(|t| t.symbol().to_string()))
+        .and_then(|(_, u)| {
+            UnitToken::parse(u)
+                .map(|t| t.symbol())
+                .or_else(|| key_unit(u))
+        })
+        .map(str::to_string)
         .unwrap_or_default()
 }
 
@@ -212,6 +227,7 @@ fn fields_of(t: &toml::Table, path: &str, notes: &[(String, String)], out: &mut 
                 fields_of(sub, &p, notes, out);
                 continue;
             }
+            toml::Value::Array(a) if numeric(a) => ("array", json!(v)),
             _ => continue,
         };
         out.push(Field {
@@ -222,6 +238,39 @@ fn fields_of(t: &toml::Table, path: &str, notes: &[(String, String)], out: &mut 
             value,
         });
     }
+}
+
+/// An array of numbers, or of arrays of numbers (a map's rows).
+fn numeric(a: &[toml::Value]) -> bool {
+    !a.is_empty()
+        && a.iter().all(|x| match x {
+            toml::Value::Float(_) | toml::Value::Integer(_) => true,
+            toml::Value::Array(row) => row
+                .iter()
+                .all(|y| matches!(y, toml::Value::Float(_) | toml::Value::Integer(_))),
+            _ => false,
+        })
+}
+
+/// A JSON array as the TOML array it replaces: numbers as floats (integers where the file
+/// had integers), rows as rows; None where it is not an array of numbers (of the same depth).
+fn array_like(was: &[toml::Value], new: &Value) -> Option<toml::Value> {
+    let items = new.as_array()?;
+    let ints = was.iter().all(|x| matches!(x, toml::Value::Integer(_)));
+    let nested = was.iter().any(|x| x.is_array());
+    let out = items
+        .iter()
+        .map(|x| match (x, nested) {
+            (Value::Number(n), false) if ints => n.as_i64().map(toml::Value::Integer),
+            (Value::Number(n), false) => n.as_f64().map(toml::Value::Float),
+            (Value::Array(_), true) => {
+                let row = was.iter().find_map(|w| w.as_array())?;
+                array_like(row, x)
+            }
+            _ => None,
+        })
+        .collect::<Option<Vec<_>>>()?;
+    (!out.is_empty()).then_some(toml::Value::Array(out))
 }
 
 fn table_of(text: &str, source: &str) -> Result<toml::Table, Refusal> {
@@ -313,6 +362,7 @@ pub fn apply(
                 n.as_i64().map(toml::Value::Integer)
             }
             (Some(toml::Value::Boolean(_)), Value::Bool(b)) => Some(toml::Value::Boolean(*b)),
+            (Some(toml::Value::Array(a)), v) if numeric(a) => array_like(a, v),
             (None, _) => {
                 errors.push((
                     path.clone(),
@@ -335,6 +385,10 @@ pub fn apply(
                     match current {
                         Some(toml::Value::Integer(_)) => "a whole number",
                         Some(toml::Value::Boolean(_)) => "true or false",
+                        Some(toml::Value::Array(a)) if a.iter().any(|x| x.is_array()) => {
+                            "rows of numbers"
+                        }
+                        Some(toml::Value::Array(_)) => "an array of numbers",
                         _ => "a number",
                     }
                 ),
@@ -352,9 +406,16 @@ pub fn apply(
         let msg = e.to_string();
         let mut paths: Vec<&String> = changes.keys().collect();
         paths.sort_by_key(|p| std::cmp::Reverse(p.len()));
+        // The field the message names: its whole path, or its table and its key (a curve's
+        // reader says "engine.full_load: speed_rpm must …").
+        let names = |p: &str| {
+            msg.contains(p)
+                || p.rsplit_once('.')
+                    .is_some_and(|(table, key)| msg.contains(&format!("{table}: {key}")))
+        };
         let field = paths
             .into_iter()
-            .find(|p| msg.contains(p.as_str()))
+            .find(|p| names(p))
             .cloned()
             .unwrap_or_default();
         let msg = msg.trim_start_matches("vehicle: ").to_string();
@@ -402,8 +463,120 @@ mod tests {
             ("density_kg_per_l", "kg/l"),
             ("idle_speed_rpm", "1/min"),
             ("rolling_coeff", ""),
+            ("max_torque_nm", "N·m"),
+            ("power_w", "W"),
+            ("initial_temp_k", "K"),
+            ("rate_hz", "Hz"),
+            ("cda_m2", "m²"),
+            ("inertia_kgm2", "kg·m²"),
+            ("capacity_ah", "A·h"),
         ] {
             assert_eq!(super::unit_of(key), unit, "{key}");
+        }
+    }
+
+    /// Every number of every preset whose key ends in a unit word shows a unit; the keys
+    /// left blank are the dimensionless ones (ratios, gains, factors, coefficients).
+    #[test]
+    fn every_preset_field_with_a_unit_word_shows_it() {
+        let dimensionless = [
+            "factor",
+            "gear",
+            "gain",
+            "coeff",
+            "efficiency",
+            "ratio",
+            "series",
+            "parallel",
+            "share",
+            "load",
+            "equivalence",
+            "ring2",
+            "ring3",
+        ];
+        for entry in super::list(std::path::Path::new("/nonexistent")) {
+            let v = super::describe(std::path::Path::new("/nonexistent"), &entry.name).unwrap();
+            for f in v["fields"].as_array().unwrap() {
+                let path = f["path"].as_str().unwrap();
+                let last = path.rsplit('.').next().unwrap();
+                let word = last.rsplit('_').next().unwrap();
+                if f["kind"] == "number" && last.contains('_') && !dimensionless.contains(&word) {
+                    assert_ne!(f["unit"], "", "{}: {path} has no unit", entry.name);
+                }
+            }
+        }
+    }
+
+    /// A curve is edited as an array: the new torques go into the file, a curve the reader
+    /// refuses (speeds not increasing) is refused with its message and field, and a value
+    /// that is no array of numbers is named.
+    #[test]
+    fn curves_and_maps_are_edited_as_arrays() {
+        let ws = std::path::Path::new("/nonexistent");
+        let v = super::describe(ws, "city-bus").unwrap();
+        let field = |p: &str| {
+            v["fields"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|f| f["path"] == p)
+                .cloned()
+                .unwrap_or_else(|| panic!("no field {p}"))
+        };
+        let torque = field("engine.full_load.torque_nm");
+        assert_eq!(torque["kind"], "array");
+        assert_eq!(torque["unit"], "N·m");
+        assert_eq!(field("gearbox.ratios")["value"][0], 3.4);
+        assert!(
+            field("engine.fuel_map.fuel_g_per_h")["value"][0].is_array(),
+            "map rows"
+        );
+        let mut t: Vec<f64> = torque["value"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        for x in t.iter_mut() {
+            *x = x.min(1100.0);
+        }
+        let mut changes = serde_json::Map::new();
+        changes.insert("engine.full_load.torque_nm".into(), serde_json::json!(t));
+        let text = super::apply(ws, "city-bus", &changes, None).unwrap();
+        let p = drivelab_io::vehicle_file::parse_vehicle(&text, "edited").unwrap();
+        let peak = p
+            .engine
+            .full_load
+            .torque_nm
+            .iter()
+            .copied()
+            .fold(0.0, f64::max);
+        assert_eq!(peak, 1100.0);
+        let mut speeds: Vec<f64> = field("engine.full_load.speed_rpm")["value"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        speeds.swap(3, 4);
+        let mut bad = serde_json::Map::new();
+        bad.insert(
+            "engine.full_load.speed_rpm".into(),
+            serde_json::json!(speeds),
+        );
+        match super::apply(ws, "city-bus", &bad, None) {
+            Err(super::Refusal::Invalid(e)) => {
+                assert_eq!(e[0].0, "engine.full_load.speed_rpm", "{e:?}")
+            }
+            other => panic!("{other:?}"),
+        }
+        let mut junk = serde_json::Map::new();
+        junk.insert("gearbox.ratios".into(), serde_json::json!(["a"]));
+        match super::apply(ws, "city-bus", &junk, None) {
+            Err(super::Refusal::Invalid(e)) => {
+                assert!(e[0].1.contains("an array of numbers"), "{e:?}")
+            }
+            other => panic!("{other:?}"),
         }
     }
 }

@@ -1,5 +1,6 @@
 // drivelab web UI: one page, hash routes, the JSON API (/api/openapi.json) and uPlot.
-// Pages: #/vehicles[/name], #/scenarios, #/run, #/results, #/results/<id>, #/compare/<id,id,…>.
+// Pages: #/vehicles[/name], #/scenarios, #/run, #/results, #/results/<id>, #/compare/<id,id,…>,
+// #/inspect/<id,id,…>.
 "use strict";
 
 const $ = (sel, root = document) => root.querySelector(sel);
@@ -49,7 +50,7 @@ function plot(el, title, series, data, opts = {}) {
     axes: opts.axes || [{ label: opts.xLabel || "time, s" }, { label: opts.yLabel || "" }],
     series: [{ label: opts.xLabel || "t" }, ...series],
     hooks: opts.hooks || {},
-    cursor: { drag: { x: true, y: false } },
+    cursor: opts.cursor || { drag: { x: true, y: false } },
   }, data, el);
 }
 const COLORS = ["#1565c0", "#c62828", "#2e7d32", "#ef6c00", "#6a1b9a", "#00838f"];
@@ -89,9 +90,19 @@ async function pageVehicles(name) {
     <div class="card"><h2>Parameters</h2><table id="fields"><tr><th>parameter</th><th>value</th><th>unit</th><th>where it comes from</th><th></th></tr>
       ${v.fields.map((f) => `<tr data-path="${esc(f.path)}"><td>${esc(f.path)}</td><td>${f.kind === "boolean"
         ? `<input type="checkbox" name="${esc(f.path)}" ${f.value ? "checked" : ""}>`
+        : f.kind === "array" ? cells(f)
         : `<input type="number" step="any" name="${esc(f.path)}" value="${esc(f.value)}">`}</td><td>${esc(f.unit)}</td><td class="help">${esc(f.help)}</td><td class="err"></td></tr>`).join("")}</table></div>`;
-  drawFullLoad(v.maps);
-  drawBsfc($("#bsfc"), v.maps);
+  // The curves and the map drawn from the values as edited (a curve's cells redraw them live).
+  const edited = () => {
+    const m = JSON.parse(JSON.stringify(v.maps));
+    for (const [path, val] of Object.entries(changes)) {
+      const [comp, map, key] = path.split(".");
+      if (comp === "engine" && m[map] && key in m[map]) m[map][key] = val;
+    }
+    return m;
+  };
+  const redraw = () => { drawFullLoad(edited()); drawBsfc($("#bsfc"), edited()); };
+  redraw();
   let timer = null;
   const validate = async () => {
     document.querySelectorAll("#fields td.err").forEach((td) => (td.textContent = ""));
@@ -112,6 +123,19 @@ async function pageVehicles(name) {
   };
   $("#fields").addEventListener("input", (ev) => {
     const i = ev.target;
+    if (i.classList.contains("cell")) {
+      // One cell of an array (a curve, a map's row): the whole array is the change.
+      const path = i.dataset.path, field = v.fields.find((f) => f.path === path);
+      const cur = JSON.parse(JSON.stringify(changes[path] ?? field.value));
+      const x = i.value === "" ? null : Number(i.value), j = Number(i.dataset.j), k = Number(i.dataset.i);
+      if (j >= 0) cur[j][k] = x; else cur[k] = x;
+      if (JSON.stringify(cur) === JSON.stringify(field.value)) delete changes[path]; else changes[path] = cur;
+      const orig = j >= 0 ? field.value[j][k] : field.value[k];
+      i.classList.toggle("changed", x !== orig);
+      redraw();
+      clearTimeout(timer); timer = setTimeout(validate, 250);
+      return;
+    }
     const field = v.fields.find((f) => f.path === i.name);
     if (!field) return;
     const val = i.type === "checkbox" ? i.checked : i.value === "" ? null : Number(i.value);
@@ -128,6 +152,13 @@ async function pageVehicles(name) {
       location.hash = `#/vehicles/${encodeURIComponent(r.name)}`;
     } catch (e) { $("#vmsg").textContent = e.message; $("#vmsg").className = "err"; }
   };
+}
+
+// An array field as a table of cells: one row, or a map's rows.
+function cells(f) {
+  const nested = Array.isArray(f.value[0]);
+  const rows = nested ? f.value : [f.value];
+  return `<div class="cells">${rows.map((r, j) => `<div class="cellrow">${r.map((x, i) => `<input type="number" step="any" class="cell" data-path="${esc(f.path)}" data-j="${nested ? j : -1}" data-i="${i}" value="${esc(x)}">`).join("")}</div>`).join("")}</div>`;
 }
 
 function drawFullLoad(m) {
@@ -257,14 +288,21 @@ async function pageRun() {
     <div class="row"><label>Vehicle <select id="rveh">${vehicles.map((v) => `<option ${v.name === state.vehicle ? "selected" : ""}>${esc(v.name)}</option>`).join("")}</select></label>
       <span>Scenario: <b id="rscen">${esc(what)}</b> (<a href="#/scenarios">change</a>)</span>
       <label title="vehicle values by their path in the vehicle file, as drivelab run --set: PATH=VALUE, PATH*=FACTOR or PATH+=OFFSET, separated by ;">Settings <input id="rset" size="36" placeholder="chassis.cda_m2=5.04; chassis.payload_kg=2000" value="${esc(state.set || "")}"></label>
+      <label title="the payload carried (replaces the vehicle file's); empty: the file's">Payload, kg <input type="number" step="any" id="rpayload" size="7" value="${esc(state.payload ?? "")}"></label>
+      <label title="the model step; empty: 1 ms">Step, ms <input type="number" step="any" id="rstep" size="5" value="${esc(state.step ?? "")}"></label>
+      <label title="rows a second in the trace; empty: 10 Hz">Recording, Hz <input type="number" step="any" id="rhz" size="5" value="${esc(state.hz ?? "")}"></label>
       <label>Speed <select id="rspeed">${["x10", "x100", "x1000", "max"].map((s) => `<option ${s === (state.speed || "x100") ? "selected" : ""}>${s}</option>`).join("")}</select></label>
       <button id="start">Start</button><button class="secondary" id="cancel" disabled>Cancel</button></div>
     ${progressRow()}</div>${livePlots()}`;
   $("#start").onclick = async () => {
-    state.vehicle = $("#rveh").value; state.speed = $("#rspeed").value; state.set = $("#rset").value; save();
+    state.vehicle = $("#rveh").value; state.speed = $("#rspeed").value; state.set = $("#rset").value;
+    state.payload = $("#rpayload").value; state.step = $("#rstep").value; state.hz = $("#rhz").value; save();
     const set = state.set.split(/[;\n]/).map((x) => x.trim()).filter(Boolean);
+    // Payload, step and recording rate when given (the server checks each and names it).
+    const num = (v) => (v === "" || v === undefined ? undefined : Number(v));
+    const extra = { payload_kg: num(state.payload), step_ms: num(state.step), record_hz: num(state.hz) };
     try {
-      const r = await api("/api/runs", { method: "POST", body: JSON.stringify({ vehicle: state.vehicle, scenario: sc.scenario, cycle: sc.cycle || undefined, mission: sc.mission || undefined, speed: state.speed, settings: { ...(sc.settings || {}), set } }) });
+      const r = await api("/api/runs", { method: "POST", body: JSON.stringify({ vehicle: state.vehicle, scenario: sc.scenario, cycle: sc.cycle || undefined, mission: sc.mission || undefined, speed: state.speed, settings: { ...(sc.settings || {}), ...extra, set } }) });
       watchRun(r.id);
     } catch (e) { $("#rstatus").textContent = e.message; $("#rstatus").className = "err"; }
   };
@@ -397,6 +435,7 @@ async function pageRunDetail(id) {
       <a href="/api/runs/${r.id}/files/timeseries.parquet" download id="parquet"><button class="secondary">Export Parquet</button></a>
       <a href="/api/runs/${r.id}/files/summary.json" download><button class="secondary">summary.json</button></a>
       <a href="/api/runs/${r.id}/report.html" target="_blank" id="reportlink"><button class="secondary">HTML report</button></a>
+      ${r.status === "done" ? `<a href="#/inspect/${r.id}" id="inspectlink"><button class="secondary">Inspect signals</button></a>` : ""}
       <span>folder: <code>${esc(r.dir)}</code></span></div>`;
   if (r.status !== "done") return;
   main().insertAdjacentHTML("beforeend", `<div class="cols wide"><div class="card"><h2>Metrics</h2>${metricsTable(d.summary)}</div><div>
@@ -433,20 +472,119 @@ async function pageCompare(ids) {
   const key = (m) => ["fuel_l_per_100km", "co2_g_per_km", "fuel_kg", "distance_km", "trace_rmse_kmh", "gearshifts", "average_speed_kmh", "energy_residual_pct"].indexOf(m.key);
   const metrics = c.metrics.slice().sort((a, b) => (key(a) < 0 ? 99 : key(a)) - (key(b) < 0 ? 99 : key(b)));
   main().innerHTML = `<h1>Compare runs ${runs.map((r) => r.id).join(", ")}</h1>
-    <div class="card row"><a href="/api/compare/report.html?ids=${ids}" target="_blank"><button class="secondary">Overlaid HTML report</button></a></div>
-    <div class="card"><div id="cmpplot"></div></div>
+    <div class="card row"><a href="/api/compare/report.html?ids=${ids}" target="_blank"><button class="secondary">Overlaid HTML report</button></a>
+      <a href="#/inspect/${ids}" id="inspectlink"><button class="secondary">Inspect these runs</button></a></div>
+    <div class="card"><div class="row" id="cmpctl"><label>signal <select id="cmpsig">${["Vehicle_Speed_kmh", "Engine_Speed_rpm", "Gearbox_Gear_1", "Engine_Torque_Nm", "Engine_FuelRate_gps", "Vehicle_Accel_mps2"].map((n) => `<option>${n}</option>`).join("")}</select></label>
+      <span id="cmpaxis">axis: ${AXES.map(([v, l]) => `<label><input type="radio" name="cmpaxis" value="${v}" ${v === "time" ? "checked" : ""}> ${l}</label>`).join(" ")}</span>
+      <label><input type="checkbox" id="cmpdiff"> difference to run ${runs[0].id}</label><span id="cmpmsg"></span></div><div id="cmpplot"></div></div>
     <div class="card"><h2>Metrics (Δ to run ${runs[0].id})</h2><table id="cmptable"><tr><th>metric</th>${runs.map((r) => `<th>run ${r.id}: ${esc(r.vehicle)} ${esc(r.cycle)}</th>`).join("")}</tr>
     ${metrics.map((m) => `<tr><td>${esc(m.key)}</td>${m.values.map((v, i) => `<td class="num">${fmt(v, 6)}${i && m.delta[i] !== null ? ` <span class="${m.delta[i] > 0 ? "delta-pos" : m.delta[i] < 0 ? "delta-neg" : ""}">(${m.delta[i] > 0 ? "+" : ""}${fmt(m.delta[i])}${m.delta_pct[i] !== null ? `, ${m.delta_pct[i] > 0 ? "+" : ""}${m.delta_pct[i].toFixed(2)} %` : ""})</span>` : ""}</td>`).join("")}</tr>`).join("")}</table></div>`;
-  const traces = await Promise.all(runs.map((r) => api(`/api/runs/${r.id}/trace?signals=Vehicle_Speed_kmh&max_points=3000`)));
-  const joined = uPlot.join(traces.map((t) => [t.time, t.series[0]]));
-  plot($("#cmpplot"), "Vehicle speed", runs.map((r, k) => ({ label: `run ${r.id} ${r.vehicle}`, stroke: COLORS[k % COLORS.length], spanGaps: true })), joined, { height: 320, yLabel: "km/h" });
+  // One signal of every run on a shared axis (the server aligns them: by time, distance, or
+  // the first run's clock with the others aligned at the stops or shifts they share), and
+  // optionally each run's difference to the first as its own trace.
+  const draw = async () => {
+    const signal = $("#cmpsig").value, axis = document.querySelector("input[name=cmpaxis]:checked").value;
+    $("#cmpmsg").textContent = "";
+    let a;
+    try { a = await api(`/api/compare/aligned?ids=${ids}&signals=${signal}&axis=${axis}&max_points=3000`); }
+    catch (e) { $("#cmpmsg").textContent = e.message; $("#cmpplot").innerHTML = ""; return; }
+    const series = runs.map((r, k) => ({ label: `run ${r.id} ${r.vehicle}`, stroke: COLORS[k % COLORS.length], spanGaps: false }));
+    const data = [a.x, ...a.series[0]];
+    if ($("#cmpdiff").checked) addDifferences(series, data, a.series[0], runs);
+    plot($("#cmpplot"), `${signal} (${a.axis})`, series, data, { height: 320, xLabel: a.x_label, yLabel: signal });
+  };
+  $("#cmpsig").onchange = draw; $("#cmpdiff").onchange = draw;
+  document.querySelectorAll("input[name=cmpaxis]").forEach((r) => { r.onchange = draw; });
+  await draw();
+}
+
+// The shared axes of a comparison (the server's `/api/compare/aligned?axis=`).
+const AXES = [["time", "time"], ["distance", "distance"], ["stops", "aligned at stops"], ["shifts", "aligned at shifts"]];
+
+// Each run's difference to the first (one signal on a shared axis: `ys[run][point]`) as a
+// dashed trace of its own, null where either has no value.
+function addDifferences(series, data, ys, runs) {
+  ys.slice(1).forEach((y1, k) => {
+    series.push({ label: `run ${runs[k + 1].id} − run ${runs[0].id}`, stroke: COLORS[(k + 1) % COLORS.length], dash: [6, 4], spanGaps: false });
+    data.push(y1.map((y, i) => (y === null || ys[0][i] === null ? null : y - ys[0][i])));
+  });
+}
+
+// ---------------------------------------------------------------- inspector
+// #/inspect/<id,id,…>: the signals the runs share as a tree grouped by component (the name's
+// first part); the ticked ones as stacked plots on one axis (time, distance, or the first
+// run's clock aligned at stops or shifts); one cursor across all plots with a readout of
+// every signal of every run where it stands; a drag-zoom every plot follows; and each run's
+// difference to the first as traces of their own.
+async function pageInspect(ids) {
+  const details = await Promise.all(ids.split(",").map((id) => api(`/api/runs/${id}`)));
+  const runs = details.map((d) => d.run);
+  const shared = (details[0].signals || []).filter((n) => details.every((d) => (d.signals || []).includes(n)));
+  const groups = {};
+  shared.forEach((n) => { const g = n.split("_")[0]; (groups[g] = groups[g] || []).push(n); });
+  const picked = new Set((state.inspect || ["Vehicle_Speed_kmh", "Engine_Speed_rpm", "Gearbox_Gear_1"]).filter((n) => shared.includes(n)));
+  const many = runs.length > 1;
+  main().innerHTML = `<h1>Inspect ${runs.map((r) => `run ${r.id} (${esc(r.vehicle)}, ${esc(r.cycle)})`).join(" · ")}</h1>
+    <div class="cols"><div class="card tree" id="itree"><h2>Signals</h2>${Object.keys(groups).sort().map((g) => `<details open><summary>${esc(g)} (${groups[g].length})</summary>
+      ${groups[g].map((n) => `<label class="leaf"><input type="checkbox" class="isig" value="${esc(n)}" ${picked.has(n) ? "checked" : ""}> ${esc(n.slice(g.length + 1))}</label>`).join("")}</details>`).join("")}</div>
+    <div><div class="card row" id="ictl"><span>axis: ${AXES.map(([v, l]) => `<label><input type="radio" name="iaxis" value="${v}" ${v === "time" ? "checked" : ""} ${many || v !== "stops" && v !== "shifts" ? "" : "disabled"}> ${l}</label>`).join(" ")}</span>
+      ${many ? `<label><input type="checkbox" id="idiff"> difference to run ${runs[0].id}</label>` : ""}<span>drag to zoom every plot, double-click to reset</span><span id="imsg"></span></div>
+      <div class="card"><table id="iread"></table></div><div class="card" id="iplots"></div></div></div>`;
+  let plots = [], names = [], a = null, syncing = false;
+  const diff = () => many && $("#idiff").checked;
+  // The readout: every ticked signal of every run (and its difference) at the cursor's point.
+  const readout = (i) => {
+    const x = a && i !== null && i !== undefined ? a.x[i] : null;
+    const head = `<tr><th>${esc(a ? a.x_label : "")}: ${x === null ? "–" : fmt(x, 6)}</th>${runs.map((r) => `<th>run ${r.id}</th>`).join("")}${diff() ? runs.slice(1).map((r) => `<th>run ${r.id} − run ${runs[0].id}</th>`).join("") : ""}</tr>`;
+    $("#iread").innerHTML = head + names.map((n, k) => {
+      const v = a.series[k].map((ys) => (x === null ? null : ys[i]));
+      const d = diff() ? v.slice(1).map((y) => (y === null || v[0] === null ? null : y - v[0])) : [];
+      return `<tr><td>${esc(n)}</td>${v.concat(d).map((y) => `<td class="num">${y === null ? "–" : fmt(y, 6)}</td>`).join("")}</tr>`;
+    }).join("");
+  };
+  const draw = async () => {
+    names = [...document.querySelectorAll(".isig:checked")].map((c) => c.value).slice(0, 12);
+    state.inspect = names; save();
+    const axis = document.querySelector("input[name=iaxis]:checked").value;
+    $("#imsg").textContent = "";
+    plots.forEach((u) => u.destroy()); plots = [];
+    $("#iplots").innerHTML = ""; $("#iread").innerHTML = "";
+    if (!names.length) { $("#imsg").textContent = "tick signals in the tree"; return; }
+    try { a = await api(`/api/compare/aligned?ids=${ids}&signals=${names.join(",")}&axis=${axis}&max_points=2000`); }
+    catch (e) { $("#imsg").textContent = e.message; return; }
+    names.forEach((n, k) => {
+      const div = document.createElement("div");
+      div.className = "istack";
+      $("#iplots").appendChild(div);
+      const series = runs.map((r, j) => ({ label: many ? `run ${r.id}` : n, stroke: COLORS[j % COLORS.length], spanGaps: false }));
+      const data = [a.x, ...a.series[k]];
+      if (diff()) addDifferences(series, data, a.series[k], runs);
+      plots.push(plot(div, n, series, data, {
+        height: 170, xLabel: a.x_label, yLabel: n.split("_").slice(-1)[0],
+        cursor: { sync: { key: "drivelab-inspect" }, drag: { x: true, y: false } },
+        hooks: {
+          setCursor: [(u) => readout(u.cursor.idx)],
+          setScale: [(u, key) => {
+            if (key !== "x" || syncing) return;
+            syncing = true;
+            plots.forEach((o) => { if (o !== u) o.setScale("x", { min: u.scales.x.min, max: u.scales.x.max }); });
+            syncing = false;
+          }],
+        },
+      }));
+    });
+    readout(null);
+  };
+  $("#itree").onchange = draw;
+  $("#ictl").onchange = draw;
+  await draw();
 }
 
 // ---------------------------------------------------------------- router
 async function route() {
   if (liveSocket) { liveSocket.onmessage = null; liveSocket.onerror = null; liveSocket.close(); liveSocket = null; }
   const [page, arg] = location.hash.replace(/^#\//, "").split("/");
-  document.querySelectorAll("nav a").forEach((a) => a.classList.toggle("active", a.dataset.page === (page === "compare" ? "results" : page || "vehicles")));
+  document.querySelectorAll("nav a").forEach((a) => a.classList.toggle("active", a.dataset.page === (["compare", "inspect"].includes(page) ? "results" : page || "vehicles")));
   try {
     if (!page || page === "vehicles") await pageVehicles(arg && decodeURIComponent(arg));
     else if (page === "scenarios") await pageScenarios();
@@ -454,6 +592,7 @@ async function route() {
     else if (page === "results" && arg) await pageRunDetail(arg);
     else if (page === "results") await pageResults();
     else if (page === "compare") await pageCompare(arg);
+    else if (page === "inspect") await pageInspect(arg);
     else if (page === "live") await pageLive(arg);
     else main().innerHTML = `<div class="card">no page ${esc(page)}</div>`;
   } catch (e) {
