@@ -312,22 +312,41 @@ pub fn render(
     }
 }
 
-/// The error for a run whose trace lacks what an alignment needs: the first run `found`
-/// nothing in, and the two signals.
-fn lacks(
+/// Pairs (index in one run, index in the other) of the same event.
+type Pairs = Vec<(usize, usize)>;
+/// The first run's events every run has: (its index, the index in each other run).
+type Common = Vec<(usize, Vec<usize>)>;
+
+/// Each run's events (`find`: stops or shifts) and the events of the first run that every
+/// run has, with their index in each other run. Each run's events are found once. A run
+/// without the two `signals` they need is an error naming it.
+fn events_of_all<E>(
     names: &[String],
     traces: &[Trace],
     align: &str,
-    found: impl Fn(&Trace) -> bool,
     signals: [&str; 2],
-) -> String {
-    let i = traces.iter().position(|t| !found(t)).unwrap_or(0);
-    format!(
-        "run `{}`: --align {align} needs the signals {} and {} in its timeseries (record them)",
-        names.get(i).map_or("?", String::as_str),
-        signals[0],
-        signals[1]
-    )
+    find: fn(&Trace) -> Option<Vec<E>>,
+    pair: fn(&[E], &[E]) -> Pairs,
+) -> Result<(Vec<Vec<E>>, Common), String> {
+    let own = traces
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            find(t).ok_or_else(|| {
+                format!(
+                    "run `{}`: --align {align} needs the signals {} and {} in its timeseries (record them)",
+                    names.get(i).map_or("?", String::as_str),
+                    signals[0],
+                    signals[1]
+                )
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let common = match own.split_first() {
+        Some((base, others)) => derived::common_to_all(base, others, pair),
+        None => Vec::new(),
+    };
+    Ok((own, common))
 }
 
 /// The legs between the stops every run makes at the same place (`--align stops`): each
@@ -336,28 +355,36 @@ fn lacks(
 /// ends the leg; a stop only some runs make ends no leg. Fails where a run has no speed or
 /// distance trace.
 pub fn leg_rows(names: &[String], traces: &[Trace]) -> Result<Vec<Row>, String> {
-    let Some((base, others)) = traces.split_first() else {
+    if traces.is_empty() {
         return Ok(Vec::new());
-    };
-    let others: Vec<&Trace> = others.iter().collect();
-    let missing = || {
-        lacks(
-            names,
-            traces,
-            "stops",
-            |t| derived::stops(t).is_some(),
-            [derived::SPEED, derived::DISTANCE],
-        )
-    };
-    let common = derived::common_stops(base, &others).ok_or_else(missing)?;
+    }
+    let (own, common) = events_of_all(
+        names,
+        traces,
+        "stops",
+        [derived::SPEED, derived::DISTANCE],
+        derived::stops,
+        derived::match_stops,
+    )?;
     let mut per_run = Vec::new();
     let mut ends = Vec::new();
     for (r, t) in traces.iter().enumerate() {
-        let own = derived::stops(t).ok_or_else(missing)?;
         let at: Vec<derived::Stop> = common
             .iter()
-            .map(|(i, js)| if r == 0 { own[*i] } else { own[js[r - 1]] })
+            .map(|(i, js)| {
+                if r == 0 {
+                    own[0][*i]
+                } else {
+                    own[r][js[r - 1]]
+                }
+            })
             .collect();
+        let missing = || {
+            format!(
+                "run `{}`: no distance trace",
+                names.get(r).map_or("?", String::as_str)
+            )
+        };
         per_run.push(derived::legs(t, &at).ok_or_else(missing)?);
         ends.push(at);
     }
@@ -404,24 +431,14 @@ pub fn leg_rows(names: &[String], traces: &[Trace]) -> Result<Vec<Row>, String> 
 /// place, in order; [`derived::common_shifts`]), its gears and where, when and at what speed
 /// each run makes it. A run without gear or distance traces is an error naming it.
 pub fn shift_rows(names: &[String], traces: &[Trace]) -> Result<Vec<Row>, String> {
-    let Some((base, others)) = traces.split_first() else {
-        return Ok(Vec::new());
-    };
-    let others: Vec<&Trace> = others.iter().collect();
-    let missing = || {
-        lacks(
-            names,
-            traces,
-            "shifts",
-            |t| derived::shifts(t).is_some(),
-            [derived::GEAR, derived::DISTANCE],
-        )
-    };
-    let common = derived::common_shifts(base, &others).ok_or_else(missing)?;
-    let own = traces
-        .iter()
-        .map(|t| derived::shifts(t).ok_or_else(missing))
-        .collect::<Result<Vec<_>, _>>()?;
+    let (own, common) = events_of_all(
+        names,
+        traces,
+        "shifts",
+        [derived::GEAR, derived::DISTANCE],
+        derived::shifts,
+        derived::match_shifts,
+    )?;
     let group = "the shifts all runs make".to_string();
     let mut rows = Vec::new();
     let num = |x: f64| Some(serde_json::json!(x));

@@ -193,8 +193,8 @@ pub fn match_stops(a: &[Stop], b: &[Stop]) -> Vec<(usize, usize)> {
 }
 
 /// The events of the base run that every other run has too, each with its index in every
-/// other run.
-fn common<E>(
+/// other run (`pair`: [`match_stops`], [`match_shifts`]).
+pub fn common_to_all<E>(
     base: &[E],
     others: &[Vec<E>],
     pair: impl Fn(&[E], &[E]) -> Vec<(usize, usize)>,
@@ -219,7 +219,7 @@ pub fn common_stops(base: &Trace, others: &[&Trace]) -> Option<Vec<(usize, Vec<u
         .iter()
         .map(|o| stops(o))
         .collect::<Option<Vec<_>>>()?;
-    Some(common(&sb, &so, match_stops))
+    Some(common_to_all(&sb, &so, match_stops))
 }
 
 /// Two runs' shifts between the same gears this close to each other, m, are the same shift.
@@ -279,7 +279,7 @@ pub fn common_shifts(base: &Trace, others: &[&Trace]) -> Option<Vec<(usize, Vec<
         .iter()
         .map(|o| shifts(o))
         .collect::<Option<Vec<_>>>()?;
-    Some(common(&sb, &so, match_shifts))
+    Some(common_to_all(&sb, &so, match_shifts))
 }
 
 /// Adds an anchor if it is strictly later than the last in both runs.
