@@ -223,7 +223,7 @@ pub fn realtime(a: &RealtimeArgs) -> Res {
         "interrupted": outcome.interrupted,
         "priority": priority,
     });
-    let saved = save_outputs(&out, &json, &summary, &r.trace, &params);
+    let saved = save_outputs(&out, &json, &summary, &r.trace, &params, None, None);
     // A run stopped by Ctrl-C or SIGTERM keeps what it drove (its files are written) but is
     // not a completed run: the catalog says cancelled.
     let status = match (&saved, outcome.interrupted) {

@@ -363,7 +363,8 @@ fn a_run_that_leaves_the_physical_range_is_refused_not_done() {
             _ => "no results written",
         };
         assert!(err.contains(want), "{extra:?}: {err}");
-        assert!(!out.join("summary.json").exists(), "{extra:?}");
+        // Nothing at all: no summary, no CSV formatted while it ran, no folder.
+        assert!(!out.exists(), "{extra:?}");
     }
     let runs = drivelab_io::catalog::Catalog::open(&common::workspace())
         .unwrap()

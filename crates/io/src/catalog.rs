@@ -19,6 +19,14 @@
 //! ([`busy_budget_ms`]). Whoever calls a write decides what a failure means: a run goes on and
 //! keeps its results without its row (`drivelab run` warns), the web UI reports the error.
 //! Times are UTC, RFC 3339, from SQLite's own clock.
+//!
+//! # Durability
+//! Connections use `synchronous = NORMAL`, SQLite's setting for WAL: a commit appends to the
+//! log without an `fsync` of its own (the log is synced at checkpoints), so a power cut can
+//! lose the last few status changes but never corrupts the file. A lost change is one the
+//! status rules above already handle (a `running` row whose process is gone reads as
+//! `interrupted`), and the run's own files are written and synced before its row says
+//! `done`.
 
 use std::path::{Path, PathBuf};
 
@@ -205,6 +213,7 @@ impl Catalog {
     fn raw_connect(&self) -> rusqlite::Result<Connection> {
         let conn = Connection::open(&self.path)?;
         conn.busy_timeout(attempt_timeout())?;
+        conn.pragma_update(None, "synchronous", "NORMAL")?;
         Ok(conn)
     }
 
@@ -418,6 +427,22 @@ fn stored_dir(dir: &Path) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The file is in WAL mode and a connection commits without syncing (NORMAL = 1).
+    #[test]
+    fn connections_log_ahead_without_a_sync_per_commit() {
+        let ws = tempfile::tempdir().unwrap();
+        let c = Catalog::open(ws.path()).unwrap();
+        let conn = c.connect().unwrap();
+        let mode: String = conn
+            .query_row("PRAGMA journal_mode", [], |r| r.get(0))
+            .unwrap();
+        let sync: i64 = conn
+            .query_row("PRAGMA synchronous", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(mode.to_ascii_lowercase(), "wal");
+        assert_eq!(sync, 1);
+    }
 
     /// A relative folder is kept absolute: a reader in another directory finds it.
     #[test]

@@ -27,6 +27,7 @@ pub mod time_table;
 pub mod trace_info;
 pub mod trace_mdf;
 pub mod trace_parquet;
+pub mod trace_stream;
 pub mod vecto;
 pub mod vehicle_file;
 pub mod vehicle_settings;

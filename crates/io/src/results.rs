@@ -53,12 +53,8 @@ fn remove_stale_parts(dir: &Path) {
     }
 }
 
-/// Writes `contents` to `path` atomically: to a part file in the same folder (see
-/// [`PART_PREFIX`]), synced, then renamed over `path`.
-pub fn write_atomic(
-    path: &Path,
-    contents: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<(), IoError> {
+/// A part file beside `path` (see [`PART_PREFIX`]), its folder created if missing.
+pub(crate) fn part_file(path: &Path) -> Result<tempfile::NamedTempFile, IoError> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -67,16 +63,15 @@ pub fn write_atomic(
     remove_stale_parts(dir);
     let pid = std::process::id() as i64;
     let start = crate::catalog::process_start(pid).unwrap_or(0);
-    let mut tmp = tempfile::Builder::new()
+    tempfile::Builder::new()
         .prefix(&format!("{PART_PREFIX}{pid}-{start}-"))
         .suffix(PART_SUFFIX)
         .tempfile_in(dir)
-        .map_err(fs_err(dir))?;
-    {
-        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
-        contents(&mut w).map_err(fs_err(path))?;
-        w.flush().map_err(fs_err(path))?;
-    }
+        .map_err(fs_err(dir))
+}
+
+/// Puts a complete part file in place: synced, made an ordinary file, renamed over `path`.
+pub(crate) fn persist_part(tmp: tempfile::NamedTempFile, path: &Path) -> Result<(), IoError> {
     tmp.as_file().sync_all().map_err(fs_err(path))?;
     // Temporary files are private; a result is an ordinary file.
     #[cfg(unix)]
@@ -91,6 +86,21 @@ pub fn write_atomic(
         source: e.error,
     })?;
     Ok(())
+}
+
+/// Writes `contents` to `path` atomically: to a part file in the same folder (see
+/// [`PART_PREFIX`]), synced, then renamed over `path`.
+pub fn write_atomic(
+    path: &Path,
+    contents: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), IoError> {
+    let mut tmp = part_file(path)?;
+    {
+        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
+        contents(&mut w).map_err(fs_err(path))?;
+        w.flush().map_err(fs_err(path))?;
+    }
+    persist_part(tmp, path)
 }
 
 /// Writes any serialisable value as pretty JSON.
@@ -136,26 +146,52 @@ pub fn write_trace_csv(path: &Path, trace: &Trace) -> Result<(), IoError> {
 /// may need quoting); a number never does, so the rows are formatted straight into the
 /// output (the same bytes, without the per-field quoting scan).
 pub fn write_trace_csv_to(w: &mut dyn Write, trace: &Trace) -> std::io::Result<()> {
-    {
-        let mut c = csv::Writer::from_writer(&mut *w);
-        let mut header = vec!["time_s".to_string()];
-        header.extend(trace.names.iter().cloned());
-        c.write_record(&header)?;
-        c.flush()?;
-    }
-    let mut num = Number::default();
-    let mut line: Vec<u8> = Vec::with_capacity(32 * (trace.columns.len() + 1));
+    write_csv_header(w, &trace.names)?;
+    let mut row = CsvRow::new(trace.columns.len());
     for i in 0..trace.len() {
-        line.clear();
-        line.extend_from_slice(num.format(round_sig(trace.time[i])));
-        for col in &trace.columns {
-            line.push(b',');
-            line.extend_from_slice(num.format(round_sig(col[i])));
-        }
-        line.push(b'\n');
-        w.write_all(&line)?;
+        w.write_all(row.format(trace.time[i], trace.columns.iter().map(|c| c[i])))?;
     }
     Ok(())
+}
+
+/// The header line of a trace CSV: `time_s`, then the names (through the csv writer: a name
+/// may need quoting).
+pub(crate) fn write_csv_header(w: &mut dyn Write, names: &[String]) -> std::io::Result<()> {
+    let mut c = csv::Writer::from_writer(&mut *w);
+    let mut header = vec!["time_s".to_string()];
+    header.extend(names.iter().cloned());
+    c.write_record(&header)?;
+    c.flush()?;
+    Ok(())
+}
+
+/// One data line of a trace CSV, formatted into a reused buffer: a number never needs
+/// quoting, so the cells go straight into the line (ten significant digits, [`Number`]).
+pub(crate) struct CsvRow {
+    num: Number,
+    line: Vec<u8>,
+}
+
+impl CsvRow {
+    pub(crate) fn new(columns: usize) -> Self {
+        Self {
+            num: Number::default(),
+            line: Vec::with_capacity(32 * (columns + 1)),
+        }
+    }
+
+    /// The line of the sample at `time` with these values, newline included.
+    pub(crate) fn format(&mut self, time: f64, values: impl Iterator<Item = f64>) -> &[u8] {
+        self.line.clear();
+        self.line
+            .extend_from_slice(self.num.format(round_sig(time)));
+        for v in values {
+            self.line.push(b',');
+            self.line.extend_from_slice(self.num.format(round_sig(v)));
+        }
+        self.line.push(b'\n');
+        &self.line
+    }
 }
 
 /// Reads a trace CSV written by [`write_trace_csv`].
@@ -313,7 +349,44 @@ impl Number {
 }
 
 /// Ten significant digits: enough for every signal, and files stay diff-friendly.
+///
+/// The digit count comes from `floor(log10 |x|)`; for the magnitudes signals have
+/// (10⁻¹³ ≤ |x| < 10¹⁰) it is read off the binary exponent and a table of powers of ten
+/// instead of a `log10` call, and the scale `10^d` (d ≤ 22) is exact in the table. Within a
+/// relative 10⁻¹³ of a power of ten, where the two could disagree, and outside that range,
+/// [`round_sig_exact`] decides: the result is the same number either way (a test compares
+/// them).
+#[inline]
 fn round_sig(x: f64) -> f64 {
+    /// 10⁻¹⁴ … 10¹⁰ (index `e + 14`).
+    const BOUNDS: [f64; 25] = [
+        1e-14, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1,
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10,
+    ];
+    /// 10⁰ … 10²² (all exact in binary).
+    const SCALE: [f64; 23] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+    ];
+    let a = x.abs();
+    if (1e-13..1e10).contains(&a) {
+        // floor(b·log10 2) for the binary exponent b: the decade of `a` or the one below.
+        let b = ((a.to_bits() >> 52) & 0x7ff) as i32 - 1023;
+        let mut e = (b * 1233) >> 12;
+        if a >= BOUNDS[(e + 15) as usize] {
+            e += 1;
+        }
+        let (lo, hi) = (BOUNDS[(e + 14) as usize], BOUNDS[(e + 15) as usize]);
+        if a > lo * (1.0 + 1e-13) && a < hi * (1.0 - 1e-13) {
+            let k = SCALE[(9 - e) as usize];
+            return (x * k).round() / k;
+        }
+    }
+    round_sig_exact(x)
+}
+
+/// [`round_sig`] by its definition.
+fn round_sig_exact(x: f64) -> f64 {
     if x == 0.0 || !x.is_finite() {
         return x;
     }
@@ -389,6 +462,64 @@ pub fn folder_name(name: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The table path of `round_sig` gives the definition's number, bit for bit: on random
+    /// magnitudes over the whole range, both signs, and on every power of ten's neighbours.
+    #[test]
+    fn ten_digit_rounding_matches_its_definition() {
+        let same = |x: f64| {
+            let (a, b) = (round_sig(x), round_sig_exact(x));
+            assert!(a.to_bits() == b.to_bits(), "{x:e}: {a:e} against {b:e}");
+        };
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for _ in 0..400_000 {
+            let r = next();
+            // A decade from 10⁻¹⁶ to 10¹², a mantissa, a sign.
+            let e = (r % 29) as i32 - 16;
+            let m = 1.0 + ((r >> 8) as f64 / (1u64 << 56) as f64) * 9.0;
+            let x = m * 10f64.powi(e);
+            same(x);
+            same(-x);
+            same(x.round());
+        }
+        for e in -16..=12 {
+            let p = 10f64.powi(e);
+            let mut lo = p;
+            let mut hi = p;
+            for _ in 0..2_000 {
+                same(lo);
+                same(hi);
+                lo = f64::from_bits(lo.to_bits() - 1);
+                hi = f64::from_bits(hi.to_bits() + 1);
+            }
+            for k in 1..2_000 {
+                same(p * (1.0 + k as f64 * 1e-16));
+                same(p * (1.0 - k as f64 * 1e-16));
+            }
+        }
+        for x in [
+            0.0,
+            -0.0,
+            f64::NAN,
+            f64::INFINITY,
+            1e-300,
+            5e-324,
+            1e308,
+            123456789.04,
+        ] {
+            let (a, b) = (round_sig(x), round_sig_exact(x));
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "{x:e}"
+            );
+        }
+    }
 
     /// Every finite number's CSV text reads back to the same value; integral values are
     /// written as integers.

@@ -81,6 +81,21 @@ pub fn to_parquet_described(
     info: &[ChannelInfo],
     run: &[(String, String)],
 ) -> Result<Vec<u8>, IoError> {
+    encode_columns(trace, info)?.finish(run)
+}
+
+/// A trace's columns encoded into its Parquet file, the footer not yet written: the run's
+/// properties, known only once the run is summarised, go into it at
+/// [`EncodedTrace::finish`] (so the columns can be encoded while the summary is made). The
+/// file is the one [`to_parquet_described`] writes, byte for byte.
+pub struct EncodedTrace {
+    w: SerializedFileWriter<Vec<u8>>,
+    /// The Arrow fields (units, descriptions) of the `ARROW:schema` entry.
+    fields: Vec<Field>,
+}
+
+/// Encodes `trace`'s columns (see [`EncodedTrace`]); `info` as for [`to_parquet_described`].
+pub fn encode_columns(trace: &Trace, info: &[ChannelInfo]) -> Result<EncodedTrace, IoError> {
     if info.len() != trace.names.len() {
         return Err(IoError::content(
             "timeseries.parquet",
@@ -138,48 +153,35 @@ pub fn to_parquet_described(
             .build()
             .map_err(err)?,
     );
-    let arrow = Schema::new(
-        columns
-            .iter()
-            .map(|c| {
-                let mut m = HashMap::new();
-                if !c.unit.is_empty() {
-                    m.insert("unit".to_string(), c.unit.to_string());
-                }
-                if !c.description.is_empty() {
-                    m.insert("description".to_string(), c.description.to_string());
-                }
-                let t = if c.integer {
-                    DataType::Int32
-                } else {
-                    DataType::Float64
-                };
-                Field::new(c.name, t, false).with_metadata(m)
-            })
-            .collect::<Vec<_>>(),
-    )
-    .with_metadata(run.iter().cloned().collect::<HashMap<String, String>>());
-    let mut kv: Vec<parquet::file::metadata::KeyValue> = run
+    let fields: Vec<Field> = columns
         .iter()
-        .map(|(k, v)| parquet::file::metadata::KeyValue::new(format!("drivelab.{k}"), v.clone()))
+        .map(|c| {
+            let mut m = HashMap::new();
+            if !c.unit.is_empty() {
+                m.insert("unit".to_string(), c.unit.to_string());
+            }
+            if !c.description.is_empty() {
+                m.insert("description".to_string(), c.description.to_string());
+            }
+            let t = if c.integer {
+                DataType::Int32
+            } else {
+                DataType::Float64
+            };
+            Field::new(c.name, t, false).with_metadata(m)
+        })
         .collect();
-    kv.push(parquet::file::metadata::KeyValue::new(
-        "ARROW:schema".to_string(),
-        parquet::arrow::encode_arrow_schema(&arrow),
-    ));
     let mut props = WriterProperties::builder()
         .set_created_by(created_by())
-        .set_compression(Compression::SNAPPY)
-        .set_key_value_metadata(Some(kv));
+        .set_compression(Compression::SNAPPY);
     for c in columns.iter().filter(|c| !c.integer) {
         let path = ColumnPath::from(c.name);
         props = props
             .set_column_dictionary_enabled(path.clone(), false)
             .set_column_encoding(path, Encoding::BYTE_STREAM_SPLIT);
     }
-    let mut out = Vec::new();
     let mut w =
-        SerializedFileWriter::new(&mut out, schema, Arc::new(props.build())).map_err(err)?;
+        SerializedFileWriter::new(Vec::new(), schema, Arc::new(props.build())).map_err(err)?;
     let mut rg = w.next_row_group().map_err(err)?;
     let mut ints: Vec<i32> = Vec::new();
     for c in &columns {
@@ -202,8 +204,29 @@ pub fn to_parquet_described(
         cw.close().map_err(err)?;
     }
     rg.close().map_err(err)?;
-    w.close().map_err(err)?;
-    Ok(out)
+    Ok(EncodedTrace { w, fields })
+}
+
+impl EncodedTrace {
+    /// Writes the footer with the run's properties (`drivelab.<key>`, then the Arrow schema
+    /// with them as its metadata) and hands back the file.
+    pub fn finish(mut self, run: &[(String, String)]) -> Result<Vec<u8>, IoError> {
+        for (k, v) in run {
+            self.w
+                .append_key_value_metadata(parquet::file::metadata::KeyValue::new(
+                    format!("drivelab.{k}"),
+                    v.clone(),
+                ));
+        }
+        let arrow = Schema::new(self.fields)
+            .with_metadata(run.iter().cloned().collect::<HashMap<String, String>>());
+        self.w
+            .append_key_value_metadata(parquet::file::metadata::KeyValue::new(
+                "ARROW:schema".to_string(),
+                parquet::arrow::encode_arrow_schema(&arrow),
+            ));
+        self.w.into_inner().map_err(err)
+    }
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 //! temporary file, then renamed; `summary.json` last).
 
 use drivelab_analysis::{summarize, RunContext, Summary};
+use drivelab_io::trace_stream::CsvStream;
 use drivelab_io::vecto::import::{import_job, ImportOptions};
 use drivelab_io::{embedded, results, vehicle_file, vehicle_settings};
 use drivelab_scenarios::Outcome;
@@ -71,7 +72,12 @@ pub fn evaluate(
     changes: &[vehicle_settings::Change],
     watch: Watch,
 ) -> Result<Evaluated, Box<dyn std::error::Error>> {
-    summarise(a, changes, params, run_scenario(a, params, cfg, watch)?)
+    summarise(
+        a,
+        changes,
+        params,
+        run_scenario(a, params, cfg, watch, None)?,
+    )
 }
 
 /// The summary of a finished scenario run of `params` (what [`evaluate`] gives after running
@@ -83,6 +89,22 @@ pub fn summarise(
     params: &VehicleParams,
     run: ScenarioRun,
 ) -> Result<Evaluated, Box<dyn std::error::Error>> {
+    let (json, summary) = summary_of(a, changes, params, &run)?;
+    Ok(Evaluated {
+        json,
+        summary,
+        result: run.result,
+        outcome: run.outcome,
+    })
+}
+
+/// The summary of a finished scenario run, as `summary.json` holds it and as its typed form.
+fn summary_of(
+    a: &RunRequest,
+    changes: &[vehicle_settings::Change],
+    params: &VehicleParams,
+    run: &ScenarioRun,
+) -> Result<(serde_json::Value, Summary), Box<dyn std::error::Error>> {
     let ScenarioRun {
         result,
         wall,
@@ -98,7 +120,7 @@ pub fn summarise(
         )
         .into());
     }
-    let mut ctx = run_context(params, &cycle, &result, wall);
+    let mut ctx = run_context(params, cycle, result, *wall);
     if a.scenario != "drive-cycle" {
         // Following a target is what a drive cycle or mission asks; a scenario has its own
         // figures.
@@ -115,20 +137,18 @@ pub fn summarise(
     json["scenario"] = serde_json::Value::String(a.scenario.clone());
     json["mode"] = serde_json::Value::String(a.mode.clone());
     json["settings"] = serde_json::to_value(changes)?;
-    if let Some(o) = &outcome {
+    if let Some(o) = outcome {
         json[o.name] = o.section.clone();
         for (name, section) in &o.also {
             json[*name] = section.clone();
         }
     }
-    Ok(Evaluated {
-        json,
-        summary,
-        result,
-        outcome,
-    })
+    Ok((json, summary))
 }
 
+/// Runs `a`'s scenario on `params` and writes its files into `out` (what `drivelab run`
+/// does after preparing the vehicle). The CSV is formatted while the run simulates, the
+/// Parquet columns while it is summarised.
 pub fn finish_run(
     a: &RunRequest,
     params: &VehicleParams,
@@ -137,13 +157,34 @@ pub fn finish_run(
     out: &std::path::Path,
     watch: Watch,
 ) -> Result<Executed, Box<dyn std::error::Error>> {
-    let Evaluated {
-        json,
-        summary,
-        result,
-        outcome,
-    } = evaluate(a, params, cfg, changes, watch)?;
-    save_outputs(out, &json, &summary, &result.trace, params)?;
+    // A drive cycle's or mission's CSV is formatted on a second thread while it simulates.
+    let mut csv = CsvStream::new(&out.join("timeseries.csv"));
+    let mut feed = |sim: &drivelab_sim::Simulation| csv.feed(sim.trace());
+    let run = run_scenario(a, params, cfg, watch, Some(&mut feed))?;
+    // The Parquet columns are encoded on a second thread while the run is summarised.
+    let (summarised, parquet) = std::thread::scope(|scope| {
+        let trace = &run.result.trace;
+        // On any error here the file is made (and the error reported) by `save_outputs`.
+        let parquet = scope.spawn(|| {
+            let info = drivelab_io::trace_info::channel_info(params, &trace.names).ok()?;
+            drivelab_io::trace_parquet::encode_columns(trace, &info).ok()
+        });
+        let summarised = summary_of(a, changes, params, &run);
+        (summarised, parquet.join().ok().flatten())
+    });
+    let (json, summary) = summarised?;
+    let ScenarioRun {
+        result, outcome, ..
+    } = run;
+    save_outputs(
+        out,
+        &json,
+        &summary,
+        &result.trace,
+        params,
+        Some(csv),
+        parquet,
+    )?;
     let hz = match result.trace.time.as_slice() {
         [t0, t1, ..] if t1 > t0 => (1.0 / (t1 - t0) * 10.0).round() / 10.0,
         _ => a.record_hz,
@@ -217,17 +258,28 @@ pub fn save_outputs(
     summary: &Summary,
     trace: &drivelab_core::trace::Trace,
     params: &VehicleParams,
+    csv: Option<CsvStream>,
+    parquet: Option<drivelab_io::trace_parquet::EncodedTrace>,
 ) -> Res {
     let run_id = results::begin_run_files(out)?;
-    // The CSV (the largest file) is written on a second thread while this one encodes the
-    // Parquet file and writes the small ones; `summary.json` still comes last.
+    // The CSV (the largest file) is finished (`csv`: the rows it has not formatted yet while
+    // the run simulated) or written on a second thread while this one encodes the Parquet
+    // file and writes the small ones; `summary.json` still comes last.
     let csv_path = out.join("timeseries.csv");
     std::thread::scope(|scope| -> Res {
-        let csv = scope.spawn(|| results::write_trace_csv(&csv_path, trace));
+        let csv = scope.spawn(|| match csv {
+            Some(stream) => stream.finish(trace),
+            None => results::write_trace_csv(&csv_path, trace),
+        });
         let rest = (|| -> Res {
-            let info = drivelab_io::trace_info::channel_info(params, &trace.names)?;
             let run = drivelab_io::trace_info::run_properties(json, Some(&run_id));
-            let parquet = drivelab_io::trace_parquet::to_parquet_described(trace, &info, &run)?;
+            let parquet = match parquet {
+                Some(encoded) => encoded.finish(&run)?,
+                None => {
+                    let info = drivelab_io::trace_info::channel_info(params, &trace.names)?;
+                    drivelab_io::trace_parquet::to_parquet_described(trace, &info, &run)?
+                }
+            };
             results::write_atomic(&out.join("timeseries.parquet"), |w| w.write_all(&parquet))?;
             let vsum = drivelab_analysis::vecto_table::vecto_table_csv(summary);
             results::write_atomic(&out.join("vecto_summary.csv"), |w| {

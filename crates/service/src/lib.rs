@@ -27,7 +27,7 @@ pub use evaluate::{
 };
 pub use execute::{execute, headline, Executed, Source};
 pub use request::RunRequest;
-pub use scenario_run::{Cancelled, ScenarioRun, Watch, RUN_BARS, WATCH_STEPS};
+pub use scenario_run::{Cancelled, ScenarioRun, Tap, Watch, RUN_BARS, WATCH_STEPS};
 
 /// A pool of `jobs` threads (default: the cores) for the runs of a sweep, fit or search, and
 /// its size.

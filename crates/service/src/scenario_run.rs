@@ -36,12 +36,15 @@ pub fn progress(sim: &Simulation) -> f64 {
 
 /// Steps `sim` to its end, with a progress bar (on a terminal) once it takes longer than a
 /// second; the wall time.
-pub fn step_with_bar(mut sim: Simulation) -> (Simulation, f64) {
+pub fn step_with_bar(mut sim: Simulation, mut tap: Tap) -> (Simulation, f64) {
     const UNITS: u64 = 1000;
     let started = Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
     while !sim.finished() {
         sim.advance(20_000);
+        if let Some(t) = tap.as_mut() {
+            t(&sim);
+        }
         if bar.is_none()
             && started.elapsed() > Duration::from_secs(1)
             && RUN_BARS.load(std::sync::atomic::Ordering::Relaxed)
@@ -81,6 +84,9 @@ pub struct ScenarioRun {
 pub type Watch<'a> = Option<&'a mut dyn FnMut(&Simulation) -> bool>;
 /// Model steps between two calls of a [`Watch`].
 pub const WATCH_STEPS: u64 = 100;
+/// Reads a drive-cycle or mission run as it steps (a writer streaming its trace out): called
+/// after every chunk of model steps; it cannot stop the run.
+pub type Tap<'a> = Option<&'a mut dyn FnMut(&Simulation)>;
 
 /// The error of a run stopped by its watcher.
 #[derive(Debug)]
@@ -96,18 +102,22 @@ impl std::error::Error for Cancelled {}
 pub fn step_watched(
     mut sim: Simulation,
     watch: Watch,
+    mut tap: Tap,
 ) -> Result<(Simulation, f64), Box<dyn std::error::Error>> {
     let started = Instant::now();
     match watch {
         Some(w) => {
             while !sim.finished() {
                 sim.advance(WATCH_STEPS);
+                if let Some(t) = tap.as_mut() {
+                    t(&sim);
+                }
                 if !w(&sim) {
                     return Err(Cancelled.into());
                 }
             }
         }
-        None => return Ok(step_with_bar(sim)),
+        None => return Ok(step_with_bar(sim, tap)),
     }
     Ok((sim, started.elapsed().as_secs_f64()))
 }
@@ -117,6 +127,7 @@ pub fn run_scenario(
     params: &VehicleParams,
     cfg: &RunConfig,
     watch: Watch,
+    tap: Tap,
 ) -> Result<ScenarioRun, Box<dyn std::error::Error>> {
     let started = Instant::now();
     match (a.mode.as_str(), a.scenario.as_str()) {
@@ -135,7 +146,7 @@ pub fn run_scenario(
     let outcome = match a.scenario.as_str() {
         "drive-cycle" => {
             let (sim, reference) = drive(a, params, cfg)?;
-            let (sim, wall) = step_watched(sim, watch)?;
+            let (sim, wall) = step_watched(sim, watch, tap)?;
             return reference.finish(sim, wall);
         }
         "wot" => wot::run(
