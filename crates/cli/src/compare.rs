@@ -62,40 +62,9 @@ fn group(key: &str) -> (usize, String) {
     }
 }
 
-/// The unit of a key, from its suffix.
+/// The unit of a key, from its suffix (the report's reading of summary keys).
 pub fn unit(key: &str) -> &'static str {
-    let last = key.rsplit('.').next().unwrap_or(key);
-    if key.starts_with("energy_kwh.") {
-        return "kWh";
-    }
-    for (suffix, u) in [
-        ("_l_per_100km", "l/100 km"),
-        ("_g_per_km", "g/km"),
-        ("_per_100km", "1/100 km"),
-        ("_kmh", "km/h"),
-        ("_mps2", "m/s²"),
-        ("_mps3", "m/s³"),
-        ("_mps", "m/s"),
-        ("_rpm", "rpm"),
-        ("_nm", "N·m"),
-        ("_kwh", "kWh"),
-        ("_kw", "kW"),
-        ("_w", "W"),
-        ("_j", "J"),
-        ("_kg", "kg"),
-        ("_g", "g"),
-        ("_km", "km"),
-        ("_m", "m"),
-        ("_pct", "%"),
-        ("_s", "s"),
-        ("_l", "l"),
-        ("_n", "N"),
-    ] {
-        if last.ends_with(suffix) {
-            return u;
-        }
-    }
-    ""
+    drivelab_report::units::unit_of(key)
 }
 
 fn text(v: &Value) -> String {

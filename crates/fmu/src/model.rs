@@ -58,8 +58,22 @@ pub fn is_input(name: &str) -> bool {
     name.contains("Cmd_") || name.starts_with("Driver_") || name == "Road_Grade_pct"
 }
 
+/// The unit of a vehicle-file key, from its suffix: a signal token (`_kgm2`, `_rpm`, `_s`) or
+/// its lower-case spelling in keys (`_nm`, `_k`, `_w`, `_kwh`, `_v`, `_ah`). A compound unit
+/// (`stiffness_nm_per_rad`, `kp_per_mps`) has no token: such a key gets no unit rather than
+/// the unit of its last word.
 fn unit_of_key(key: &str) -> Option<UnitToken> {
-    key.rsplit_once('_').and_then(|(_, u)| UnitToken::parse(u))
+    if key.contains("_per_") {
+        return None;
+    }
+    let (_, u) = key.rsplit_once('_')?;
+    // No two tokens differ only in case, so the lower-case spelling names one.
+    UnitToken::parse(u).or_else(|| {
+        UnitToken::ALL
+            .iter()
+            .find(|(t, ..)| t.eq_ignore_ascii_case(u))
+            .map(|(_, t, _)| *t)
+    })
 }
 
 fn parameters(t: &toml::Table, path: &mut Vec<String>, out: &mut Vec<Var>) {
@@ -136,4 +150,44 @@ pub fn variables(vehicle: &toml::Table, registry: &Registry) -> Vec<Var> {
     });
     parameters(vehicle, &mut Vec::new(), &mut vars);
     vars
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameter_units_follow_the_key_suffix() {
+        let cases = [
+            ("max_torque_nm", Some(UnitToken::Nm)),
+            ("nominal_temp_k", Some(UnitToken::K)),
+            ("power_w", Some(UnitToken::W)),
+            ("cell_voltage_v", Some(UnitToken::V)),
+            ("cell_capacity_ah", Some(UnitToken::Ah)),
+            ("self_discharge_a", Some(UnitToken::A)),
+            ("inertia_kgm2", Some(UnitToken::Kgm2)),
+            ("idle_speed_rpm", Some(UnitToken::Rpm)),
+            ("time_constant_s", Some(UnitToken::S)),
+            ("mass_kg", Some(UnitToken::Kg)),
+            // Compound units have no token: no unit, not the last word's.
+            ("stiffness_nm_per_rad", None),
+            ("kp_per_mps", None),
+            ("rolling_speed_coeff_s_per_m", None),
+            ("charge_power_w_per_pct", None),
+            ("cda_m2", None),
+            ("ratio", None),
+        ];
+        for (key, want) in cases {
+            assert_eq!(unit_of_key(key), want, "{key}");
+        }
+        // What the lower-case reading relies on.
+        for (i, (a, ..)) in UnitToken::ALL.iter().enumerate() {
+            for (b, ..) in &UnitToken::ALL[i + 1..] {
+                assert!(
+                    !a.eq_ignore_ascii_case(b),
+                    "{a} and {b} differ only in case"
+                );
+            }
+        }
+    }
 }

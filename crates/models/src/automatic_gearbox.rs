@@ -651,6 +651,8 @@ pub struct AutomaticGearboxComponent {
     first: SignalId,
     elem_first: SignalId,
     gear: usize,
+    /// Each gear's elements as a bit mask (a drivetrain has fewer than 64 friction elements).
+    masks: Vec<u64>,
     /// Per element: torque, capacity, state.
     now: Vec<(f64, f64, f64)>,
     out_torque: f64,
@@ -667,8 +669,14 @@ impl AutomaticGearboxComponent {
             e.pressure = if table.contains(&k) { 1.0 } else { 0.0 };
         }
         let n = gb.elements.len();
+        let masks = gb
+            .table
+            .iter()
+            .map(|row| row.iter().fold(0u64, |m, &k| m | 1u64 << (k & 63)))
+            .collect();
         Self {
             gb,
+            masks,
             shafts: Vec::new(),
             sets: Vec::new(),
             elements: Vec::new(),
@@ -820,10 +828,14 @@ impl Component for AutomaticGearboxComponent {
     #[inline(always)]
     fn after(&mut self, s: &mut After<'_>) {
         let mut out = 0.0;
+        let mut stuck = 0u64;
         for (k, &id) in self.elements.iter().enumerate() {
             let (t, loss, state) = s.friction(id);
             self.now[k].0 = t;
             self.now[k].2 = state.code();
+            if state == FrictionState::Locked {
+                stuck |= 1u64 << (k & 63);
+            }
             if state == FrictionState::Slipping {
                 self.shift_loss += loss;
             } else {
@@ -853,11 +865,8 @@ impl Component for AutomaticGearboxComponent {
         }
         self.out_torque = out;
         // The gear whose elements are all stuck.
-        for (g, row) in self.gb.table.iter().enumerate() {
-            if row.iter().all(|&k| self.now[k].2 == 2.0) {
-                self.gear = g + 1;
-                break;
-            }
+        if let Some(g) = self.masks.iter().position(|&m| m & stuck == m) {
+            self.gear = g + 1;
         }
         self.write(s);
     }

@@ -28,6 +28,8 @@
 //! * `ν` is clamped to the table's range; a pump at rest (`ω_p ≤ 0`) transmits nothing.
 //! * Inertia: the pump's turns with the crank, the turbine's with the gearbox input.
 
+use std::cell::Cell;
+
 use drivelab_core::component::{Component, FluidId, FrictionId, Role, ShaftId};
 use drivelab_core::lag::CachedLagGain;
 use drivelab_core::plant::{write_block, After, Attach, Connect, Forward, Publish, Setup, Writer};
@@ -102,6 +104,9 @@ pub struct TorqueConverter {
     /// Lock-up pressure, 0–1.
     pub pressure: f64,
     nu_range: (f64, f64),
+    /// The last speed ratio the curves were read at and their values there (a converter
+    /// locked up, or a vehicle at rest, stays at one ratio for many steps).
+    last: Cell<(f64, [f64; 2])>,
 }
 
 /// Pump and turbine torques at one operating point.
@@ -264,6 +269,7 @@ impl TorqueConverterParams {
             lockup_gain: CachedLagGain::default(),
             pressure: 0.0,
             nu_range: (0.0, self.speed_ratio[n - 1]),
+            last: Cell::new((f64::NAN, [0.0; 2])),
         })
     }
 }
@@ -276,7 +282,14 @@ impl TorqueConverter {
             return ConverterTorques::default();
         }
         let nu = (w_t / w_p).clamp(self.nu_range.0, self.nu_range.1);
-        let [mp, tr] = self.curves.eval(nu);
+        let (last_nu, last) = self.last.get();
+        let [mp, tr] = if nu == last_nu {
+            last
+        } else {
+            let at = self.curves.eval(nu);
+            self.last.set((nu, at));
+            at
+        };
         let pump = mp * w_p * w_p * self.inv_ref_w2;
         let drag = match &self.drag {
             Some(d) => d.eval(w_t.abs()) * w_t.signum(),

@@ -34,6 +34,8 @@
 //! same expression), and each cached structure keeps `R` and `Λ` as full-width rows (zeros
 //! outside a constraint's island), so the products are plain dot products over the bodies.
 //! The arithmetic is the block-wise one term for term (the added terms are exact zeros).
+//! A drivetrain of two to six bodies steps through its own copy of the step whose body count
+//! is a constant (its per-body loops unroll); others take the copy that reads the count.
 
 use super::dense;
 use super::{GearInput, Inputs, Outputs, Topology};
@@ -674,6 +676,32 @@ impl GraphSolver {
 
     /// Advances one step (see the module doc).
     pub(super) fn step(&mut self, t: &Topology, inp: &Inputs, h: f64, out: &mut Outputs) {
+        match self.n {
+            2 => self.step_n::<2>(t, inp, h, out),
+            3 => self.step_n::<3>(t, inp, h, out),
+            4 => self.step_n::<4>(t, inp, h, out),
+            5 => self.step_n::<5>(t, inp, h, out),
+            6 => self.step_n::<6>(t, inp, h, out),
+            _ => self.step_n::<0>(t, inp, h, out),
+        }
+    }
+
+    /// The body count: `N`, or (`N = 0`) the drivetrain's own.
+    #[inline(always)]
+    fn bodies<const N: usize>(&self) -> usize {
+        if N == 0 {
+            self.n
+        } else {
+            N
+        }
+    }
+
+    /// One step with `N` bodies (`N = 0`: any count). A drivetrain of a few bodies gets its
+    /// own copy whose per-body loops have a constant trip count (unrolled); the arithmetic is
+    /// the same, in the same order.
+    #[inline(always)]
+    fn step_n<const N: usize>(&mut self, t: &Topology, inp: &Inputs, h: f64, out: &mut Outputs) {
+        let n = self.bodies::<N>();
         if self.h != h {
             self.h = h;
             self.version += 1;
@@ -734,7 +762,7 @@ impl GraphSolver {
             out.ground_work[k] = 0.0;
         }
         self.ng = 0;
-        for (k, &g) in inp.ground.iter().enumerate() {
+        for (k, &g) in inp.ground[..n].iter().enumerate() {
             let k = bi(k);
             if g <= 0.0 {
                 if self.pinned[k] {
@@ -772,7 +800,7 @@ impl GraphSolver {
                 self.encode(inp);
                 ei = self.entry(t, inp);
             }
-            self.solve(inp, ei, inv_h);
+            self.solve::<N>(inp, ei, inv_h);
             let last = iterations >= MAX_ITERATIONS;
             if !self.check(t, inp, ei, h, last) {
                 break;
@@ -781,13 +809,13 @@ impl GraphSolver {
                 // Out of iterations: the element limits were enforced; solve once more.
                 self.encode(inp);
                 ei = self.entry(t, inp);
-                self.solve(inp, ei, inv_h);
+                self.solve::<N>(inp, ei, inv_h);
                 break;
             }
         }
         out.iterations = iterations;
         self.ended_on_entry = true;
-        self.commit(t, inp, ei, h, out);
+        self.commit::<N>(t, inp, ei, h, out);
     }
 
     /// Checks every element against what the solve assumed and switches the inconsistent
@@ -949,9 +977,10 @@ impl GraphSolver {
     }
 
     /// Known torques and the right-hand side, then `ω⁺ = R·r`, `λ = Λ·r`.
-    fn solve(&mut self, inp: &Inputs, ei: usize, inv_h: f64) {
-        let n = self.n;
-        for (k, &tq) in inp.torque.iter().enumerate() {
+    #[inline(always)]
+    fn solve<const N: usize>(&mut self, inp: &Inputs, ei: usize, inv_h: f64) {
+        let n = self.bodies::<N>();
+        for (k, &tq) in inp.torque[..n].iter().enumerate() {
             let k = bi(k);
             self.r[k] = self.inertia[k] * self.speed[k] * inv_h + tq;
         }
@@ -1012,10 +1041,22 @@ impl GraphSolver {
     }
 
     /// Energies with mid-step speeds, then the new state.
-    fn commit(&mut self, t: &Topology, inp: &Inputs, ei: usize, h: f64, out: &mut Outputs) {
-        let n = self.n;
+    #[inline(always)]
+    fn commit<const N: usize>(
+        &mut self,
+        t: &Topology,
+        inp: &Inputs,
+        ei: usize,
+        h: f64,
+        out: &mut Outputs,
+    ) {
+        let n = self.bodies::<N>();
         // Every body's and the ground's (zero).
-        for (k, (ew, &tq)) in out.external_work.iter_mut().zip(&inp.torque).enumerate() {
+        for (k, (ew, &tq)) in out.external_work[..n]
+            .iter_mut()
+            .zip(&inp.torque[..n])
+            .enumerate()
+        {
             let k = bi(k);
             let w = 0.5 * (self.speed[k] + self.w_end[k]);
             self.w_mid[k] = w;

@@ -528,8 +528,11 @@ impl Drivetrain {
                 }
             }
             Solver::Graph(g) => {
-                let n = self.speed.len();
-                self.speed.copy_from_slice(&g.speed[..n]);
+                // Element-wise: for the few bodies a drivetrain has, a `memcpy` call costs
+                // more than the copy.
+                for (d, s) in self.speed.iter_mut().zip(&g.speed) {
+                    *d = *s;
+                }
             }
         }
     }
