@@ -56,6 +56,25 @@ fn ix<const N: usize>(i: usize) -> usize {
     i & (N - 1)
 }
 
+/// Zeroes a per-body array: for the few bodies a drivetrain has, as stores of a fixed count
+/// (a zeroing loop of unknown length becomes a `memset` call, which costs more).
+#[inline(always)]
+fn zero(v: &mut [f64]) {
+    macro_rules! fixed {
+        ($($n:literal),*) => {
+            match v.len() {
+                $( $n => {
+                    if let Some(c) = v.first_chunk_mut::<$n>() {
+                        *c = [0.0; $n];
+                    }
+                } )*
+                _ => v.fill(0.0),
+            }
+        };
+    }
+    fixed!(1, 2, 3, 4, 5, 6, 7, 8);
+}
+
 /// Which shaft each component's port is on: `(component, port) → shaft`, where the vehicle's
 /// topology says so (otherwise each component's default).
 pub type Ports = Vec<(String, String, String)>;
@@ -1094,8 +1113,8 @@ impl<S: ComponentSet> Plant<S> {
         for k in 0..nb {
             st.start_speed[ix::<MAX_SHAFTS>(k)] = st.speed[ix::<MAX_SHAFTS>(k)];
         }
-        st.dt.inputs.torque.iter_mut().for_each(|t| *t = 0.0);
-        st.dt.inputs.ground.iter_mut().for_each(|g| *g = 0.0);
+        zero(&mut st.dt.inputs.torque);
+        zero(&mut st.dt.inputs.ground);
         for t in st.torques[..st.n_torques].iter_mut() {
             t.at_body = 0.0;
         }

@@ -632,10 +632,17 @@ impl AutomaticGearbox {
     /// Capacity of element `k` at pressure `p` (0–1): kinetic, static, N·m.
     #[inline]
     fn capacity(&self, k: usize, p: f64) -> (f64, f64) {
-        let f = ((p - self.kiss) / (1.0 - self.kiss)).max(0.0);
-        let kin = f * self.elements[k].max;
-        (kin, kin * self.static_factor)
+        element_capacity(self.elements[k].max, p, self.kiss, self.static_factor)
     }
+}
+
+/// Kinetic and static capacity, N·m, of an element of full-pressure capacity `max` at
+/// pressure `p` (0–1) past the kiss point `kiss`.
+#[inline(always)]
+fn element_capacity(max: f64, p: f64, kiss: f64, static_factor: f64) -> (f64, f64) {
+    let f = ((p - kiss) / (1.0 - kiss)).max(0.0);
+    let kin = f * max;
+    (kin, kin * static_factor)
 }
 
 /// The automatic gearbox on a vehicle: its members as shafts — `input` (default: the
@@ -712,10 +719,8 @@ impl AutomaticGearboxComponent {
             ],
         );
         let b = p.block(self.elem_first, 3 * self.now.len());
-        for (k, &(t, c, s)) in self.now.iter().enumerate() {
-            b[3 * k] = t;
-            b[3 * k + 1] = c;
-            b[3 * k + 2] = s;
+        for (d, &(t, c, s)) in b.chunks_exact_mut(3).zip(&self.now) {
+            d.copy_from_slice(&[t, c, s]);
         }
     }
 
@@ -815,24 +820,36 @@ impl Component for AutomaticGearboxComponent {
     #[inline(always)]
     fn forward(&mut self, s: &mut Forward<'_>) {
         let h = s.h();
-        for k in 0..self.gb.elements.len() {
-            let cmd = (s.bus().get(self.cmds[k]) * 0.01).clamp(0.0, 1.0);
-            let tau = self.gb.tau;
-            let e = &mut self.gb.elements[k];
+        let (tau, kiss, static_factor) = (self.gb.tau, self.gb.kiss, self.gb.static_factor);
+        // Zipped: one pass over the elements, no index checks.
+        for ((e, now), (&cmd, &id)) in self
+            .gb
+            .elements
+            .iter_mut()
+            .zip(self.now.iter_mut())
+            .zip(self.cmds.iter().zip(&self.elements))
+        {
+            let cmd = (s.bus().get(cmd) * 0.01).clamp(0.0, 1.0);
             e.pressure = e.gain.approach(e.pressure, cmd, h, tau);
-            let (kin, st) = self.gb.capacity(k, self.gb.elements[k].pressure);
-            self.now[k].1 = kin;
-            s.set_friction(self.elements[k], kin, st);
+            let (kin, st) = element_capacity(e.max, e.pressure, kiss, static_factor);
+            now.1 = kin;
+            s.set_friction(id, kin, st);
         }
     }
     #[inline(always)]
     fn after(&mut self, s: &mut After<'_>) {
         let mut out = 0.0;
         let mut stuck = 0u64;
-        for (k, &id) in self.elements.iter().enumerate() {
+        for (k, ((&id, now), e)) in self
+            .elements
+            .iter()
+            .zip(self.now.iter_mut())
+            .zip(&self.gb.elements)
+            .enumerate()
+        {
             let (t, loss, state) = s.friction(id);
-            self.now[k].0 = t;
-            self.now[k].2 = state.code();
+            now.0 = t;
+            now.2 = state.code();
             if state == FrictionState::Locked {
                 stuck |= 1u64 << (k & 63);
             }
@@ -841,7 +858,6 @@ impl Component for AutomaticGearboxComponent {
             } else {
                 self.mesh_loss += loss;
             }
-            let e = &self.gb.elements[k];
             if e.b == Some(1) {
                 let eff = if t >= 0.0 {
                     e.efficiency
@@ -853,10 +869,9 @@ impl Component for AutomaticGearboxComponent {
                 out -= t;
             }
         }
-        for (i, &id) in self.sets.iter().enumerate() {
+        for (&id, &(sn, r, c, _)) in self.sets.iter().zip(&self.gb.sets) {
             let (tau, loss) = s.planetary(id);
             self.mesh_loss += loss;
-            let (sn, r, c, _) = self.gb.sets[i];
             for (m, t) in [(sn, tau[0]), (r, tau[1]), (c, tau[2])] {
                 if m == 1 {
                     out += t;

@@ -31,9 +31,11 @@
 //! A step whose structure is cached touches only flat arrays: each friction element and
 //! shaft is copied at construction into a small record of body indices (a brake's ground is
 //! the extra body `n`, whose speed stays zero, so the slip of a clutch and of a brake is the
-//! same expression), and each cached structure keeps `R` and `Λ` as full-width rows (zeros
-//! outside a constraint's island), so the products are plain dot products over the bodies.
-//! The arithmetic is the block-wise one term for term (the added terms are exact zeros).
+//! same expression), and each cached structure keeps `R` and `Λ` full-width (zeros outside
+//! a constraint's island); up to six rows and six columns column by column, so a product
+//! walks the columns and sums a few rows at once as independent lanes, larger ones row by
+//! row. Either way each row is summed in column order: the arithmetic is the block-wise one
+//! term for term (the added terms are exact zeros).
 //! A drivetrain of two to six bodies steps through its own copy of the step whose body count
 //! is a constant (its per-body loops unroll); others take the copy that reads the count.
 
@@ -166,10 +168,10 @@ struct Entry {
     structure: Vec<u64>,
     version: u64,
     cons: Vec<Con>,
-    /// `R` over all bodies, `n × n` row-major (zero between islands).
+    /// `R` over all bodies, `n × n` (zero between islands), laid out as [`at`] says.
     rm: Vec<f64>,
     /// `Λ` over all bodies, a row per constraint (a redundant constraint's row is zero: it
-    /// carries nothing).
+    /// carries nothing), laid out as [`at`] says.
     lm: Vec<f64>,
     /// Last use (for the least-recently-used replacement).
     used: u64,
@@ -341,11 +343,25 @@ impl GraphSolver {
     }
 
     pub(super) fn kinetic_energy(&self) -> f64 {
-        self.inertia[..self.n]
-            .iter()
-            .zip(&self.speed)
-            .map(|(j, w)| 0.5 * j * w * w)
-            .sum()
+        match self.n {
+            2 => self.kinetic_energy_n::<2>(),
+            3 => self.kinetic_energy_n::<3>(),
+            4 => self.kinetic_energy_n::<4>(),
+            5 => self.kinetic_energy_n::<5>(),
+            6 => self.kinetic_energy_n::<6>(),
+            _ => self.kinetic_energy_n::<0>(),
+        }
+    }
+
+    /// `Σ ½·J·ω²` in body order (`N` as for [`GraphSolver::step_n`]).
+    #[inline(always)]
+    fn kinetic_energy_n<const N: usize>(&self) -> f64 {
+        let n = self.bodies::<N>();
+        let mut e = 0.0;
+        for (j, w) in self.inertia[..n].iter().zip(&self.speed[..n]) {
+            e += 0.5 * j * w * w;
+        }
+        e
     }
 
     pub(super) fn spring_energy(&self) -> f64 {
@@ -569,18 +585,19 @@ impl GraphSolver {
             self.factor(b, &entries);
         }
         // Full-width rows; a constraint no block kept (redundant) keeps a zero row.
+        let nc = cons.len();
         let mut rm = vec![0.0; n * n];
-        let mut lm = vec![0.0; cons.len() * n];
+        let mut lm = vec![0.0; nc * n];
         for b in &blocks {
             let nb = b.bodies.len();
             for (i, &k) in b.bodies.iter().enumerate() {
                 for (j, &kj) in b.bodies.iter().enumerate() {
-                    rm[k * n + kj] = b.r[i * nb + j];
+                    rm[at(n, n, k, kj)] = b.r[i * nb + j];
                 }
             }
             for (ci, &c) in b.cons.iter().enumerate() {
                 for (j, &kj) in b.bodies.iter().enumerate() {
-                    lm[c * n + kj] = b.lam[ci * nb + j];
+                    lm[at(nc, n, c, kj)] = b.lam[ci * nb + j];
                 }
             }
         }
@@ -1193,22 +1210,63 @@ impl GraphSolver {
     }
 }
 
-/// `y = M·x`, `M` row-major with `x.len()` columns and (at least) `y.len()` rows. Each row
-/// is summed in column order, as a plain loop sums it; for the few bodies a drivetrain
-/// usually has, the row length is a constant of the loop (unrolled, no loop counter).
+/// Whether a `rows × cols` matrix is stored column by column (small ones, whose products
+/// [`mat_vec`] unrolls over both counts) or row by row.
+#[inline(always)]
+fn by_columns(rows: usize, cols: usize) -> bool {
+    rows <= 6 && cols <= 6
+}
+
+/// Where `M[i][j]` of a `rows × cols` matrix is stored.
+#[inline(always)]
+fn at(rows: usize, cols: usize, i: usize, j: usize) -> usize {
+    if by_columns(rows, cols) {
+        j * rows + i
+    } else {
+        i * cols + j
+    }
+}
+
+/// `y = M·x` for `M` of `y.len()` rows and `x.len()` columns laid out as [`at`] says. Each
+/// row is summed in column order, as a plain loop over the row sums it, in either layout (so
+/// the layout changes no result). A small matrix is walked column by column with both counts
+/// constants of the loops (unrolled; a few rows at once are independent lanes); a larger one
+/// row by row, unrolled over up to ten columns.
 #[inline(always)]
 fn mat_vec(m: &[f64], x: &[f64], y: &mut [f64]) {
+    if by_columns(y.len(), x.len()) {
+        macro_rules! rows {
+            ($c:literal: $($r:literal),*) => {
+                match y.len() {
+                    $( $r => return mat_vec_cols::<$c, $r>(m, x, y), )*
+                    _ => {}
+                }
+            };
+        }
+        match x.len() {
+            1 => rows!(1: 1, 2, 3, 4, 5, 6),
+            2 => rows!(2: 1, 2, 3, 4, 5, 6),
+            3 => rows!(3: 1, 2, 3, 4, 5, 6),
+            4 => rows!(4: 1, 2, 3, 4, 5, 6),
+            5 => rows!(5: 1, 2, 3, 4, 5, 6),
+            6 => rows!(6: 1, 2, 3, 4, 5, 6),
+            _ => {}
+        }
+        // No rows, or no columns (all zero).
+        y.fill(0.0);
+        return;
+    }
     match x.len() {
-        1 => mat_vec_n::<1>(m, x, y),
-        2 => mat_vec_n::<2>(m, x, y),
-        3 => mat_vec_n::<3>(m, x, y),
-        4 => mat_vec_n::<4>(m, x, y),
-        5 => mat_vec_n::<5>(m, x, y),
-        6 => mat_vec_n::<6>(m, x, y),
-        7 => mat_vec_n::<7>(m, x, y),
-        8 => mat_vec_n::<8>(m, x, y),
-        9 => mat_vec_n::<9>(m, x, y),
-        10 => mat_vec_n::<10>(m, x, y),
+        1 => mat_vec_rows::<1>(m, x, y),
+        2 => mat_vec_rows::<2>(m, x, y),
+        3 => mat_vec_rows::<3>(m, x, y),
+        4 => mat_vec_rows::<4>(m, x, y),
+        5 => mat_vec_rows::<5>(m, x, y),
+        6 => mat_vec_rows::<6>(m, x, y),
+        7 => mat_vec_rows::<7>(m, x, y),
+        8 => mat_vec_rows::<8>(m, x, y),
+        9 => mat_vec_rows::<9>(m, x, y),
+        10 => mat_vec_rows::<10>(m, x, y),
         w if w > 0 => {
             for (yi, row) in y.iter_mut().zip(m.chunks_exact(w)) {
                 let mut acc = 0.0;
@@ -1222,8 +1280,28 @@ fn mat_vec(m: &[f64], x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// `C` columns and `R` rows, stored column by column.
 #[inline(always)]
-fn mat_vec_n<const N: usize>(m: &[f64], x: &[f64], y: &mut [f64]) {
+fn mat_vec_cols<const C: usize, const R: usize>(m: &[f64], x: &[f64], y: &mut [f64]) {
+    let (Some(x), Some(y)) = (x.first_chunk::<C>(), y.first_chunk_mut::<R>()) else {
+        return;
+    };
+    let (cols, _) = m.as_chunks::<R>();
+    let Some(cols) = cols.first_chunk::<C>() else {
+        return;
+    };
+    let mut acc = [0.0; R];
+    for j in 0..C {
+        for i in 0..R {
+            acc[i] += cols[j][i] * x[j];
+        }
+    }
+    *y = acc;
+}
+
+/// `N` columns, any number of rows, stored row by row.
+#[inline(always)]
+fn mat_vec_rows<const N: usize>(m: &[f64], x: &[f64], y: &mut [f64]) {
     let Some(x) = x.first_chunk::<N>() else {
         return;
     };
@@ -1234,5 +1312,40 @@ fn mat_vec_n<const N: usize>(m: &[f64], x: &[f64], y: &mut [f64]) {
             acc += row[j] * x[j];
         }
         *yi = acc;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{at, mat_vec};
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Either layout, any size: each row is the plain left-to-right sum of its products,
+        /// to the last bit (the layout and the unrolling change no result).
+        #[test]
+        fn products_sum_each_row_in_column_order(
+            rows in 0usize..13,
+            cols in 1usize..13,
+            seed in proptest::collection::vec(-1e3f64..1e3, 13 * 13 + 13),
+        ) {
+            let x = &seed[..cols];
+            let entry = |i: usize, j: usize| seed[13 + i * 13 + j];
+            let mut m = vec![0.0; rows * cols];
+            for i in 0..rows {
+                for j in 0..cols {
+                    m[at(rows, cols, i, j)] = entry(i, j);
+                }
+            }
+            let mut y = vec![f64::NAN; rows];
+            mat_vec(&m, x, &mut y);
+            for (i, &yi) in y.iter().enumerate() {
+                let mut acc = 0.0;
+                for (j, &xj) in x.iter().enumerate() {
+                    acc += entry(i, j) * xj;
+                }
+                prop_assert_eq!(yi.to_bits(), acc.to_bits(), "row {} of {}×{}", i, rows, cols);
+            }
+        }
     }
 }
