@@ -15,6 +15,21 @@
 //! the full-load values at `λ = 1`, so a loaded truck on a grade shifts down to where the engine
 //! has power and does not shift up out of it, while at part load it shifts early for economy.
 //!
+//! **Traction checks** (VECTO's AMT rules; on by default, each can be turned off):
+//! * an upshift needs the new gear to pull: at full load there the vehicle must still
+//!   accelerate by `upshift_min_accel_mps2` (VECTO's `UpshiftMinAcceleration`, 0.1 m/s²).
+//!   The TCU estimates that from what it measures, as a real one does: the acceleration now
+//!   `a`, plus the change of tractive force between the torque now and the new gear's full
+//!   load, `a_j = a + (T_fl(ω_out·i_j)·i_j − T_e·i_g)·ω_out/(v·m)` (gearbox-output torque
+//!   times `ω_out/v` is the force at the wheels; `m` the vehicle's mass). A loaded bus on a
+//!   steep grade so stays in the gear that climbs instead of hunting between two;
+//! * **skip gears** (`skip_gears`): an upshift goes on to the gear after where that gear is
+//!   still clear of the downshift speed, keeps `torque_reserve_pct` of its full-load torque
+//!   in reserve for the torque asked now (VECTO's `TqReserve`, 20 %) and pulls as above;
+//! * **downshift when slowing at full load** (`downshift_when_slowing`): at 95 % load or more
+//!   with the vehicle losing speed (below −0.05 m/s²), change down as soon as the lower gear's
+//!   speed stays below the upshift speed, without waiting for the downshift speed.
+//!
 //! **Hybrids:** while a hybrid controller reports electric drive (`Hcu_ElectricDrive_bool`)
 //! the machine drives the gearbox input with the clutch open; above idle speed the rules then
 //! apply as if the clutch were locked.
@@ -35,11 +50,12 @@
 
 use drivelab_core::controller::{Controller, SignalDecl};
 use drivelab_core::signal::{Bus, Registry, SignalId};
-use drivelab_core::units::RPM_TO_RADPS;
+use drivelab_core::table::Table1D;
+use drivelab_core::units::{KMH_TO_MPS, RPM_TO_RADPS};
 use drivelab_core::CoreError;
 use serde::{Deserialize, Serialize};
 
-use drivelab_models::params::check_min;
+use drivelab_models::params::{check_min, check_range};
 
 /// Shift controller parameters as written in a vehicle file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,6 +89,66 @@ pub struct TcuParams {
     /// Downshift speed at full load, rpm (none: `downshift_rpm` at every load).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub full_load_downshift_rpm: Option<f64>,
+    /// Acceleration the new gear must still give at full load for an upshift, m/s² (VECTO's
+    /// `UpshiftMinAcceleration`; a negative value allows upshifts into a gear that slows the
+    /// vehicle by up to that much).
+    #[serde(default = "min_accel")]
+    pub upshift_min_accel_mps2: f64,
+    /// Whether an upshift may skip gears (VECTO's `SkipGears`).
+    #[serde(default = "yes")]
+    pub skip_gears: bool,
+    /// Share of the full-load torque a skipped-to gear keeps in reserve, % (VECTO's
+    /// `TqReserve`).
+    #[serde(default = "reserve")]
+    pub torque_reserve_pct: f64,
+    /// Downshift at full load while the vehicle loses speed, before the downshift speed.
+    #[serde(default = "yes")]
+    pub downshift_when_slowing: bool,
+}
+
+fn min_accel() -> f64 {
+    0.1
+}
+fn reserve() -> f64 {
+    20.0
+}
+fn yes() -> bool {
+    true
+}
+
+/// Engine load from which the TCU counts as at full load, for the slowing downshift.
+const FULL_LOAD: f64 = 0.95;
+/// Acceleration below which the vehicle counts as losing speed, m/s².
+const SLOWING_MPS2: f64 = -0.05;
+/// Speed below which the traction checks do not apply (force from torque is ill-defined), m/s.
+const TRACTION_MIN_SPEED_MPS: f64 = 0.5;
+
+/// What the traction checks need of the vehicle: the engine's full load (N·m over rad/s)
+/// and the vehicle's mass.
+#[derive(Debug, Clone)]
+pub struct Traction {
+    pub full_load: Table1D,
+    pub mass_kg: f64,
+}
+
+/// What the shift rules read: the controller's measurements (module doc).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Measured {
+    /// Engaged gear (0: neutral).
+    pub gear: usize,
+    /// Gearbox input and output speeds, rad/s.
+    pub w_in: f64,
+    pub w_out: f64,
+    /// Whether the clutch is locked.
+    pub locked: bool,
+    /// Engine load `T_e/T_full-load`, and the engine torque `T_e`, N·m.
+    pub load: f64,
+    pub t_engine: f64,
+    /// Vehicle speed, m/s, and acceleration, m/s².
+    pub speed_mps: f64,
+    pub accel_mps2: f64,
+    /// Time since the last shift, s.
+    pub since_shift_s: f64,
 }
 
 fn ramp() -> f64 {
@@ -114,6 +190,8 @@ struct Ids {
     limit: SignalId,
     /// A hybrid's electric-drive flag, where there is one.
     electric: Option<SignalId>,
+    /// Vehicle speed and acceleration (without them the traction checks are off).
+    motion: Option<(SignalId, SignalId)>,
 }
 
 /// The runtime shift controller.
@@ -133,16 +211,47 @@ pub struct Tcu {
     idle: f64,
     /// Ratios of the gears it controls (the gearbox's), 1st first.
     ratios: Vec<f64>,
+    traction: Traction,
+    min_accel: f64,
+    skip_gears: bool,
+    /// `1 − TqReserve`: the share of full load a skipped-to gear may use.
+    usable: f64,
+    slowing_downshift: bool,
     phase: Phase,
     since_shift: f64,
     ids: Option<Ids>,
 }
 
 impl TcuParams {
-    /// Validates into a runtime controller for a gearbox of `ratios` and an engine idling at
-    /// `idle_rpm`.
-    pub fn build(&self, ratios: &[f64], idle_rpm: f64) -> Result<Tcu, CoreError> {
+    /// Validates into a runtime controller for a gearbox of `ratios`, an engine idling at
+    /// `idle_rpm` and the vehicle `traction` describes.
+    pub fn build(
+        &self,
+        ratios: &[f64],
+        idle_rpm: f64,
+        traction: Traction,
+    ) -> Result<Tcu, CoreError> {
         check_min("tcu.downshift_rpm", self.downshift_rpm, 0.0, false)?;
+        check_range(
+            "tcu.upshift_min_accel_mps2",
+            self.upshift_min_accel_mps2,
+            -10.0,
+            10.0,
+            false,
+        )?;
+        check_range(
+            "tcu.torque_reserve_pct",
+            self.torque_reserve_pct,
+            0.0,
+            99.0,
+            false,
+        )?;
+        check_min(
+            "vehicle mass (tcu traction checks)",
+            traction.mass_kg,
+            0.0,
+            false,
+        )?;
         check_min("tcu.hysteresis_rpm", self.hysteresis_rpm, 0.0, true)?;
         if self.upshift_rpm <= self.downshift_rpm + 2.0 * self.hysteresis_rpm {
             return Err(CoreError::param(
@@ -218,6 +327,11 @@ impl TcuParams {
             ramp: self.torque_ramp_nm_per_s,
             idle: idle_rpm * RPM_TO_RADPS,
             ratios: ratios.to_vec(),
+            traction,
+            min_accel: self.upshift_min_accel_mps2,
+            skip_gears: self.skip_gears,
+            usable: 1.0 - self.torque_reserve_pct / 100.0,
+            slowing_downshift: self.downshift_when_slowing,
             phase: Phase::Driving,
             since_shift: f64::INFINITY,
             ids: None,
@@ -244,45 +358,77 @@ const WRITES: &[SignalDecl] = &[
 const NO_LIMIT: f64 = 1.0e9;
 
 impl Tcu {
-    fn decide(&self, gear: usize, w_in: f64, w_out: f64, locked: bool, load: f64) -> Option<usize> {
-        self.rule(gear, w_in, w_out, locked, load, self.since_shift)
-    }
-
-    /// The shift rules alone (module doc), as a function of what the controller measures:
-    /// the engaged gear (0 neutral), gearbox input and output speeds (rad/s), whether the
-    /// clutch is locked, the engine load `T/T_full-load` and the time since the last shift.
+    /// The shift rules alone (module doc), as a function of what the controller measures.
     /// The gear to change to, if any. The energy mode takes its gears from here.
-    pub fn rule(
-        &self,
-        gear: usize,
-        w_in: f64,
-        w_out: f64,
-        locked: bool,
-        load: f64,
-        since_shift_s: f64,
-    ) -> Option<usize> {
+    pub fn rule(&self, m: &Measured) -> Option<usize> {
+        let (gear, w_in, w_out) = (m.gear, m.w_in, m.w_out);
         let n = self.ratios.len();
         if gear == 0 {
             return Some(self.start_gear);
         }
-        if !locked {
+        if !m.locked {
             if gear != self.start_gear && w_out * self.ratios[gear - 1] < self.idle {
                 return Some(self.start_gear);
             }
             return None;
         }
-        if since_shift_s < self.min_gap {
+        if m.since_shift_s < self.min_gap {
             return None;
         }
-        let s = ((load - 0.5) * 2.0).clamp(0.0, 1.0);
+        let s = ((m.load - 0.5) * 2.0).clamp(0.0, 1.0);
         let (up, down) = (self.up + s * self.up_rise, self.down + s * self.down_rise);
-        if w_in >= up && gear < n && w_out * self.ratios[gear] >= down + self.margin {
-            return Some(gear + 1);
+        // Gear `j` is clear of the downshift band / of the upshift band at this output speed.
+        let above_down = |j: usize| w_out * self.ratios[j - 1] >= down + self.margin;
+        let below_up = |j: usize| w_out * self.ratios[j - 1] <= up - self.margin;
+        if w_in >= up && gear < n && above_down(gear + 1) && self.pulls(gear + 1, m) {
+            let mut target = gear + 1;
+            while self.skip_gears
+                && target < n
+                && above_down(target + 1)
+                && self.in_reserve(target + 1, m)
+                && self.pulls(target + 1, m)
+            {
+                target += 1;
+            }
+            return Some(target);
         }
-        if w_in <= down && gear > 1 && w_out * self.ratios[gear - 2] <= up - self.margin {
+        if gear > 1 && below_up(gear - 1) && (w_in <= down || self.slowing_at_full_load(m)) {
             return Some(gear - 1);
         }
         None
+    }
+
+    /// Whether the traction checks apply to `m` (a measured speed to divide by).
+    fn traction_known(&self, m: &Measured) -> bool {
+        m.speed_mps >= TRACTION_MIN_SPEED_MPS
+    }
+
+    /// The acceleration gear `j` would give at full load (module doc), m/s².
+    fn accel_at_full_load(&self, j: usize, m: &Measured) -> f64 {
+        let (i_j, i_g) = (self.ratios[j - 1], self.ratios[m.gear - 1]);
+        let t_full = self.traction.full_load.eval(m.w_out * i_j).max(0.0);
+        let d_out = t_full * i_j - m.t_engine * i_g;
+        m.accel_mps2 + d_out * m.w_out / (m.speed_mps * self.traction.mass_kg)
+    }
+
+    /// Gear `j` still accelerates the vehicle by the minimum at full load.
+    fn pulls(&self, j: usize, m: &Measured) -> bool {
+        !self.traction_known(m) || self.accel_at_full_load(j, m) >= self.min_accel
+    }
+
+    /// Gear `j` gives the torque asked now and keeps the reserve.
+    fn in_reserve(&self, j: usize, m: &Measured) -> bool {
+        let (i_j, i_g) = (self.ratios[j - 1], self.ratios[m.gear - 1]);
+        let t_full = self.traction.full_load.eval(m.w_out * i_j);
+        m.t_engine * i_g <= self.usable * t_full * i_j
+    }
+
+    /// At full load and losing speed (module doc).
+    fn slowing_at_full_load(&self, m: &Measured) -> bool {
+        self.slowing_downshift
+            && self.traction_known(m)
+            && m.load >= FULL_LOAD
+            && m.accel_mps2 < SLOWING_MPS2
     }
 }
 
@@ -335,6 +481,9 @@ impl Controller for Tcu {
             sync,
             limit,
             electric: r.find("Hcu_ElectricDrive_bool"),
+            motion: r
+                .find("Vehicle_Speed_kmh")
+                .zip(r.find("Vehicle_Accel_mps2")),
         });
         Ok(())
     }
@@ -380,12 +529,24 @@ impl Controller for Tcu {
             }
             Phase::Driving => {
                 let t_max = bus.get(id.max_torque);
-                let load = if t_max > 0.0 {
-                    bus.get(id.engine_torque) / t_max
-                } else {
-                    0.0
+                let t_engine = bus.get(id.engine_torque);
+                let load = if t_max > 0.0 { t_engine / t_max } else { 0.0 };
+                // Without a measured motion the traction checks stand aside (speed 0).
+                let (speed_mps, accel_mps2) = id
+                    .motion
+                    .map_or((0.0, 0.0), |(v, a)| (bus.get(v) * KMH_TO_MPS, bus.get(a)));
+                let measured = Measured {
+                    gear,
+                    w_in,
+                    w_out,
+                    locked,
+                    load,
+                    t_engine,
+                    speed_mps,
+                    accel_mps2,
+                    since_shift_s: self.since_shift,
                 };
-                if let Some(target) = self.decide(gear, w_in, w_out, locked, load) {
+                if let Some(target) = self.rule(&measured) {
                     self.phase = Phase::Neutral { target };
                     self.since_shift = 0.0;
                     gear_cmd = target as f64;
@@ -433,5 +594,149 @@ impl Controller for Tcu {
     }
     fn clone_box(&self) -> Box<dyn Controller> {
         Box::new(self.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RATIOS: [f64; 6] = [3.4, 2.6, 2.1, 1.5, 1.2, 1.0];
+    const MASS: f64 = 10_000.0;
+    const T_FULL: f64 = 1000.0;
+
+    fn params() -> TcuParams {
+        toml::from_str("upshift_rpm = 2000.0\ndownshift_rpm = 1000.0").unwrap()
+    }
+
+    fn tcu(p: &TcuParams) -> Tcu {
+        let traction = Traction {
+            full_load: Table1D::constant(T_FULL),
+            mass_kg: MASS,
+        };
+        p.build(&RATIOS, 600.0, traction).unwrap()
+    }
+
+    /// In `gear` with the input at `rpm`, the engine giving `t_engine`, at 6 m/s and `accel`.
+    fn at(gear: usize, rpm: f64, t_engine: f64, accel: f64) -> Measured {
+        let w_in = rpm * RPM_TO_RADPS;
+        Measured {
+            gear,
+            w_in,
+            w_out: w_in / RATIOS[gear - 1],
+            locked: true,
+            load: t_engine / T_FULL,
+            t_engine,
+            speed_mps: 6.0,
+            accel_mps2: accel,
+            since_shift_s: 10.0,
+        }
+    }
+
+    /// The estimate is `a + (T_fl·i_j − T_e·i_g)·ω_out/(v·m)`; an upshift at full load waits
+    /// until the next gear would still give 0.1 m/s², to either side of the boundary.
+    #[test]
+    fn an_upshift_needs_the_next_gear_to_pull() {
+        let t = tcu(&params());
+        let m = at(1, 2050.0, T_FULL, 0.0);
+        let drop = (T_FULL * RATIOS[1] - T_FULL * RATIOS[0]) * m.w_out / (6.0 * MASS);
+        let expected = 0.3 + drop;
+        let got = t.accel_at_full_load(
+            2,
+            &Measured {
+                accel_mps2: 0.3,
+                ..m
+            },
+        );
+        assert!((got - expected).abs() < 1e-12, "{got} vs {expected}");
+        let boundary = 0.1 - drop;
+        let ask = |a: f64| t.rule(&Measured { accel_mps2: a, ..m });
+        assert_eq!(ask(boundary + 1e-6), Some(2));
+        assert_eq!(ask(boundary - 1e-6), None);
+        // Below the traction checks' speed the rule is the plain speed threshold.
+        let slow = Measured {
+            speed_mps: 0.4,
+            accel_mps2: -1.0,
+            ..m
+        };
+        assert_eq!(t.rule(&slow), Some(2));
+        // Turned off, it upshifts into a gear that slows the vehicle.
+        let off = tcu(&TcuParams {
+            upshift_min_accel_mps2: -10.0,
+            ..params()
+        });
+        assert_eq!(
+            off.rule(&Measured {
+                accel_mps2: 0.0,
+                ..m
+            }),
+            Some(2)
+        );
+    }
+
+    /// At light load an upshift goes on to the gear after, as long as that one is clear of
+    /// the downshift speed and keeps the torque reserve; not with `skip_gears` off.
+    #[test]
+    fn a_light_upshift_skips_a_gear() {
+        let m = at(1, 2050.0, 100.0, 0.2);
+        // 3rd is at 1266 rpm (clear of 1000 + 100), 4th at 904 rpm (not).
+        assert_eq!(tcu(&params()).rule(&m), Some(3));
+        let no_skip = TcuParams {
+            skip_gears: false,
+            ..params()
+        };
+        assert_eq!(tcu(&no_skip).rule(&m), Some(2));
+        // The torque asked now needs more than 80 % of 3rd's full load: no skip.
+        let t_reserve = 0.8 * T_FULL * RATIOS[2] / RATIOS[0];
+        let m = at(1, 2050.0, t_reserve + 1.0, 2.0);
+        assert_eq!(tcu(&params()).rule(&m), Some(2));
+        let m = at(1, 2050.0, t_reserve - 1.0, 2.0);
+        assert_eq!(tcu(&params()).rule(&m), Some(3));
+    }
+
+    /// At full load and losing speed the TCU changes down before the downshift speed, as soon
+    /// as the lower gear stays below the upshift speed; holding speed, or at part load, not.
+    #[test]
+    fn slowing_at_full_load_changes_down_early() {
+        let t = tcu(&params());
+        // 3rd at 1500 rpm: 2nd would be at 1857 rpm, below 2000 − 100.
+        assert_eq!(t.rule(&at(3, 1500.0, T_FULL, -0.2)), Some(2));
+        assert_eq!(t.rule(&at(3, 1500.0, T_FULL, 0.0)), None);
+        assert_eq!(t.rule(&at(3, 1500.0, 0.9 * T_FULL, -0.2)), None);
+        // 3rd at 1600 rpm: 2nd would be at 1981 rpm, too close to the upshift speed.
+        assert_eq!(t.rule(&at(3, 1600.0, T_FULL, -0.2)), None);
+        let off = tcu(&TcuParams {
+            downshift_when_slowing: false,
+            ..params()
+        });
+        assert_eq!(off.rule(&at(3, 1500.0, T_FULL, -0.2)), None);
+    }
+
+    /// Values outside their ranges are refused with the field's name.
+    #[test]
+    fn bad_traction_settings_are_refused() {
+        for (p, field) in [
+            (
+                TcuParams {
+                    torque_reserve_pct: 100.0,
+                    ..params()
+                },
+                "tcu.torque_reserve_pct",
+            ),
+            (
+                TcuParams {
+                    upshift_min_accel_mps2: f64::NAN,
+                    ..params()
+                },
+                "tcu.upshift_min_accel_mps2",
+            ),
+        ] {
+            let traction = Traction {
+                full_load: Table1D::constant(T_FULL),
+                mass_kg: MASS,
+            };
+            let e = p.build(&RATIOS, 600.0, traction).unwrap_err().to_string();
+            assert!(e.contains(field), "{e}");
+        }
     }
 }

@@ -61,7 +61,7 @@
 //! the step's end speed; the time loop ([`crate::run`]) finds the end speed where the engine
 //! is at its limit or the brakes at theirs, and the gear by the shift controller's own rules.
 
-use drivelab_controls::tcu::Tcu;
+use drivelab_controls::tcu::{Measured, Tcu};
 use drivelab_core::units::{MetersPerSecond, NewtonMeters, RadPerSec, RPM_TO_RADPS};
 use drivelab_core::CoreError;
 use drivelab_models::auxiliaries::Auxiliaries;
@@ -311,6 +311,7 @@ impl Powertrain {
                         .map(|g| gearbox.ratio(g))
                         .collect::<Vec<_>>(),
                     p.engine.idle_speed_rpm,
+                    p.traction()?,
                 )?;
                 let slip_speed = (p.driver.clutch_engage_start_rpm * RPM_TO_RADPS).max(idle);
                 let j_in = clutch.disc_inertia.0
@@ -377,19 +378,22 @@ impl Powertrain {
         self.idle
     }
 
-    /// The gear the shift controller's own rules take from `g` after the step `p`, `since`
-    /// seconds after the last shift (`None`: stay). An automatic TCU's two-parameter schedule
-    /// reads the engine's load as its pedal.
-    pub fn next_gear(&self, g: usize, p: &Point, since: f64) -> Option<usize> {
+    /// The gear the shift controller's own rules take from `g` after the step `p`, which
+    /// ended at an acceleration of `accel` m/s², `since` seconds after the last shift (`None`:
+    /// stay). An automatic TCU's two-parameter schedule reads the engine's load as its pedal.
+    pub fn next_gear(&self, g: usize, p: &Point, accel: f64, since: f64) -> Option<usize> {
         match &self.gears {
-            Gears::Stepped { tcu, .. } => tcu.rule(
-                g,
-                p.w_in1,
-                p.w_out1,
-                p.clutch == ClutchState::Locked as u8,
-                p.load,
-                since,
-            ),
+            Gears::Stepped { tcu, .. } => tcu.rule(&Measured {
+                gear: g,
+                w_in: p.w_in1,
+                w_out: p.w_out1,
+                locked: p.clutch == ClutchState::Locked as u8,
+                load: p.load,
+                t_engine: p.t_engine,
+                speed_mps: p.v1,
+                accel_mps2: accel,
+                since_shift_s: since,
+            }),
             Gears::Automatic(a) => Some(a.tcu.steady_state_gear(
                 g,
                 p.v1 * 3.6,

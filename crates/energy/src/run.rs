@@ -673,7 +673,7 @@ fn run(
         let next = if pnt.v1 <= 0.0 {
             (gear != start_gear).then_some(start_gear)
         } else {
-            pt.next_gear(gear, &pnt, since_shift)
+            pt.next_gear(gear, &pnt, (pnt.v1 - v) / h, since_shift)
                 .filter(|&g| g != gear && (1..=n_gears).contains(&g))
         };
         if let Some(g2) = next {

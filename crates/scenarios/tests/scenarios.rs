@@ -367,3 +367,29 @@ fn wot_pedal_must_be_a_pedal() {
         assert!(e.to_string().contains("pedal"), "{e}");
     }
 }
+
+/// The loaded city bus cruising at 21 km/h on 25 % holds the speed in 1st (scripted in 1st it
+/// settles at about 22 km/h): the case a first-user trial reported at 17.8 km/h, from a TCU
+/// that upshifted into a 2nd that cannot pull there and hunted.
+#[test]
+fn cruise_up_a_steep_grade_holds_in_first() {
+    for grade_pct in [25.0, 25.5] {
+        let o = cruise::run(
+            &bus(),
+            &cruise::Cruise {
+                speed_kmh: 21.0,
+                grade_pct,
+                ..Default::default()
+            },
+            &RunConfig::default(),
+        )
+        .unwrap_or_else(|e| panic!("{grade_pct} %: {e}"));
+        assert!(
+            (num(&o, "mean_speed_kmh") - 21.0).abs() < 0.5,
+            "{grade_pct} %: {}",
+            num(&o, "mean_speed_kmh")
+        );
+        assert_eq!(num(&o, "gear"), 1.0, "{grade_pct} %");
+        audit_closes(&o);
+    }
+}

@@ -24,7 +24,7 @@ use drivelab_controls::automatic_tcu::AutomaticTcuParams;
 use drivelab_controls::driver::DriverParams;
 use drivelab_controls::ecu::EcuParams;
 use drivelab_controls::hcu::{Hcu, HybridParams, HybridPlantData};
-use drivelab_controls::tcu::TcuParams;
+use drivelab_controls::tcu::{TcuParams, Traction};
 use drivelab_core::component::Component;
 use drivelab_core::controller::Controller;
 use drivelab_core::drivetrain::BodyId;
@@ -220,6 +220,15 @@ impl VehicleParams {
         Ok(match self.transmission()? {
             Transmission::Stepped { gearbox, .. } => gearbox.ratios.clone(),
             Transmission::Automatic { gearbox, .. } => gearbox.build()?.ratios().to_vec(),
+        })
+    }
+
+    /// What a shift controller's traction checks know of this vehicle: the engine's full
+    /// load and the vehicle's mass with its payload.
+    pub fn traction(&self) -> Result<Traction, CoreError> {
+        Ok(Traction {
+            full_load: self.engine.full_load.build("engine.full_load")?,
+            mass_kg: self.chassis.mass_kg + self.chassis.payload_kg,
         })
     }
 
@@ -557,7 +566,7 @@ impl Vehicle {
         let ratios = p.gear_ratios()?;
         let shift: Box<dyn Controller> = match p.transmission()? {
             Transmission::Stepped { tcu, .. } => {
-                Box::new(tcu.build(&ratios, p.ecu.idle_speed_rpm)?)
+                Box::new(tcu.build(&ratios, p.ecu.idle_speed_rpm, p.traction()?)?)
             }
             Transmission::Automatic { gearbox, tcu, .. } => {
                 let gb = gearbox.build()?;

@@ -687,6 +687,10 @@ pub fn import_job(job_path: &Path, opt: &ImportOptions) -> Result<Imported, IoEr
             torque_ramp_nm_per_s: 10_000.0,
             full_load_upshift_rpm: Some(up_fl),
             full_load_downshift_rpm: Some(down_fl),
+            upshift_min_accel_mps2: gbx.upshift_min_acceleration,
+            skip_gears: gbx.skip_gears,
+            torque_reserve_pct: gbx.tq_reserve,
+            downshift_when_slowing: true,
         });
     }
     let aux_w = aux_power(&mission);

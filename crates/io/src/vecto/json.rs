@@ -131,6 +131,22 @@ pub struct Gearbox {
     /// Acceleration the start gear must allow, m/s².
     #[serde(default = "start_acc")]
     pub start_acc: f64,
+    /// Torque reserve a skipped-to gear keeps, %.
+    #[serde(default = "start_reserve", rename = "TqReserve")]
+    pub tq_reserve: f64,
+    /// Whether upshifts may skip gears.
+    #[serde(default = "skip_gears")]
+    pub skip_gears: bool,
+    /// Acceleration the new gear must still give for an upshift, m/s².
+    #[serde(default = "upshift_min_acc")]
+    pub upshift_min_acceleration: f64,
+}
+
+fn skip_gears() -> bool {
+    true
+}
+fn upshift_min_acc() -> f64 {
+    0.1
 }
 
 fn start_reserve() -> f64 {
