@@ -97,10 +97,17 @@ pub fn run(params: &VehicleParams, s: &Cruise, base: &RunConfig) -> Result<Outco
     let win = |n: &str| mean(&tr.column(n).unwrap_or(&[])[i0..]);
     let speed = win("Vehicle_Speed_kmh");
     if speed < s.speed_kmh - 2.0 {
+        // Below walking pace on average it never got going (or, on a climb it cannot start
+        // on, rolled back with the brakes off): say so rather than quote a speed.
+        let managed = if speed < 1.0 {
+            "it cannot pull away there".to_string()
+        } else {
+            format!("it manages {speed:.1} km/h there")
+        };
         return Err(CoreError::param(
             "cruise",
             format!("{} km/h on {} %", s.speed_kmh, s.grade_pct),
-            format!("a speed the vehicle can hold (it manages {speed:.1} km/h there)"),
+            format!("a speed the vehicle can hold ({managed})"),
         ));
     }
     let fuel_gps = win("Engine_FuelRate_gps");

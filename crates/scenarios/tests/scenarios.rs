@@ -203,7 +203,8 @@ fn cruise_power_balance_and_grade_cost() {
     audit_closes(&hill);
 }
 
-/// An impossible cruise is refused with the speed the vehicle manages.
+/// An impossible cruise is refused with the speed the vehicle manages, or with its not
+/// getting going at all.
 #[test]
 fn impossible_cruise_is_refused() {
     let e = cruise::run(
@@ -219,6 +220,22 @@ fn impossible_cruise_is_refused() {
     .to_string();
     assert!(
         e.contains("60 km/h on 15 %") && e.contains("manages"),
+        "{e}"
+    );
+    // Beyond its startability it never gets going: said as such, not as a speed.
+    let e = cruise::run(
+        &bus(),
+        &cruise::Cruise {
+            speed_kmh: 21.0,
+            grade_pct: 35.0,
+            ..Default::default()
+        },
+        &RunConfig::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("21 km/h on 35 %") && e.contains("cannot pull away"),
         "{e}"
     );
 }
@@ -390,6 +407,39 @@ fn cruise_up_a_steep_grade_holds_in_first() {
             num(&o, "mean_speed_kmh")
         );
         assert_eq!(num(&o, "gear"), 1.0, "{grade_pct} %");
+        audit_closes(&o);
+    }
+}
+
+/// A full-throttle launch on the flat: the clutch slips from its first bite to lock-up for
+/// 1–2 s, as an AMT's launch does, on the city bus and the 12 t truck; it really slips (no
+/// instant lock) and the energy audit closes through it.
+#[test]
+fn a_flat_full_throttle_launch_locks_within_two_seconds() {
+    let truck: VehicleParams = toml::from_str(include_str!(
+        "../../../data/presets/delivery-truck-12t.toml"
+    ))
+    .unwrap();
+    for (name, p) in [("city-bus", bus()), ("delivery-truck-12t", truck)] {
+        let cfg = RunConfig {
+            record_hz: 1000.0,
+            ..RunConfig::default()
+        };
+        let o = wot::run(
+            &p,
+            &wot::Wot {
+                from_kmh: 0.0,
+                duration_s: 10.0,
+                pedal_pct: 100.0,
+            },
+            &cfg,
+        )
+        .unwrap();
+        let tr = &o.run.trace;
+        let state = tr.column("Clutch_State_1").unwrap();
+        let at = |level: f64| tr.time[state.iter().position(|&s| s >= level).unwrap()];
+        let slip = at(2.0) - at(1.0);
+        assert!(slip > 0.5 && slip <= 2.0, "{name}: slips {slip} s");
         audit_closes(&o);
     }
 }

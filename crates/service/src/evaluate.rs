@@ -6,12 +6,11 @@ use drivelab_analysis::{summarize, RunContext, Summary};
 use drivelab_io::trace_stream::CsvStream;
 use drivelab_io::vecto::import::{import_job, ImportOptions};
 use drivelab_io::{embedded, results, vehicle_file, vehicle_settings};
-use drivelab_scenarios::Outcome;
 use drivelab_sim::{RunConfig, RunResult, VehicleParams};
 
 use crate::execute::Executed;
 use crate::request::{parse_override, parse_record};
-use crate::scenario_run::{run_scenario, ScenarioRun};
+use crate::scenario_run::{run_scenario, Headline, ScenarioRun};
 use crate::{RunRequest, Watch};
 
 type Res = Result<(), Box<dyn std::error::Error>>;
@@ -61,7 +60,7 @@ pub struct Evaluated {
     pub json: serde_json::Value,
     pub summary: Summary,
     pub result: RunResult,
-    pub outcome: Option<Outcome>,
+    pub outcome: Option<Headline>,
 }
 
 /// Runs `a`'s scenario on `params` and summarises it (what `drivelab run` writes, in memory).

@@ -5,11 +5,10 @@ use std::path::PathBuf;
 
 use drivelab_analysis::Summary;
 use drivelab_io::{results, vehicle_settings};
-use drivelab_scenarios::Outcome;
 
 use crate::evaluate::{finish_run, prepare};
 use crate::request::{run_settings, with_scenario_file};
-use crate::scenario_run::Cancelled;
+use crate::scenario_run::{Cancelled, Headline};
 use crate::{run_row, RunRequest, Watch};
 
 /// A finished `run`: where its files are and what it found.
@@ -17,7 +16,7 @@ pub struct Executed {
     pub out: PathBuf,
     pub json: serde_json::Value,
     pub summary: Summary,
-    pub outcome: Option<Outcome>,
+    pub outcome: Option<Headline>,
     pub mission: bool,
     pub signals: usize,
     pub hz: f64,

@@ -75,7 +75,42 @@ pub struct ScenarioRun {
     pub result: RunResult,
     pub wall: f64,
     pub cycle: drivelab_sim::DriveCycle,
-    pub outcome: Option<Outcome>,
+    pub outcome: Option<Headline>,
+}
+
+/// A scenario's own figures without its run (the run is [`ScenarioRun::result`], held once:
+/// a 1 h run recorded in full is tens of MB).
+#[derive(Debug, Clone)]
+pub struct Headline {
+    /// Section name in `summary.json` (`wot`, `mission`, …).
+    pub name: &'static str,
+    /// The scenario's figures.
+    pub section: serde_json::Value,
+    /// Further sections (gradeability also reports `startability`).
+    pub also: Vec<(&'static str, serde_json::Value)>,
+}
+
+impl ScenarioRun {
+    /// A finished scenario's run and figures, taken apart without copying the run.
+    fn of(o: Outcome, wall: f64) -> Self {
+        let Outcome {
+            name,
+            run,
+            cycle,
+            section,
+            also,
+        } = o;
+        Self {
+            result: run,
+            wall,
+            cycle,
+            outcome: Some(Headline {
+                name,
+                section,
+                also,
+            }),
+        }
+    }
 }
 
 /// Runs the chosen scenario.
@@ -229,12 +264,7 @@ pub fn run_scenario(
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    Ok(ScenarioRun {
-        result: outcome.run.clone(),
-        wall,
-        cycle: outcome.cycle.clone(),
-        outcome: Some(outcome),
-    })
+    Ok(ScenarioRun::of(outcome, wall))
 }
 
 /// What a drive-cycle run follows, kept to summarise it when it ends: the cycle, or a
@@ -302,17 +332,12 @@ impl Reference {
                 }
                 let outcome = Outcome {
                     name: "mission",
-                    run: result.clone(),
-                    cycle: cycle.clone(),
+                    run: result,
+                    cycle,
                     section,
                     also: Vec::new(),
                 };
-                Ok(ScenarioRun {
-                    result,
-                    wall,
-                    cycle,
-                    outcome: Some(outcome),
-                })
+                Ok(ScenarioRun::of(outcome, wall))
             }
         }
     }
@@ -347,32 +372,22 @@ pub fn run_energy(
         let section = serde_json::json!({ "name": name, "length_km": km, "stops": stops, "stops_served": served, "completed": done });
         let outcome = Outcome {
             name: "mission",
-            run: er.result.clone(),
-            cycle: cycle.clone(),
+            run: er.result,
+            cycle,
             section,
             also: vec![("energy_mode", serde_json::to_value(&er.report)?)],
         };
-        return Ok(ScenarioRun {
-            result: er.result,
-            wall,
-            cycle,
-            outcome: Some(outcome),
-        });
+        return Ok(ScenarioRun::of(outcome, wall));
     }
     let cycle = cycle_csv::load_cycle(&a.cycle)?;
     let er = drivelab_energy::run_cycle(params, &cycle, cfg.step_s)?;
     let wall = started.elapsed().as_secs_f64();
     let outcome = Outcome {
         name: "energy_mode",
-        run: er.result.clone(),
-        cycle: cycle.clone(),
         section: serde_json::to_value(&er.report)?,
+        run: er.result,
+        cycle,
         also: Vec::new(),
     };
-    Ok(ScenarioRun {
-        result: er.result,
-        wall,
-        cycle,
-        outcome: Some(outcome),
-    })
+    Ok(ScenarioRun::of(outcome, wall))
 }

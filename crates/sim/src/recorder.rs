@@ -2,6 +2,9 @@
 //!
 //! Columns are pre-allocated for the whole run, so recording never allocates in the loop; the
 //! final state is always recorded, so cumulative meters end exactly where the run ended.
+//! A run that outlasts the reservation (a mission that takes longer than its nominal time)
+//! grows every column by an eighth at a time, not by the doubling a `Vec` would do: a 1 h run
+//! recorded in full would otherwise hold up to twice its samples' memory.
 
 use drivelab_core::signal::{Bus, Registry, SignalId};
 use drivelab_core::trace::Trace;
@@ -56,11 +59,24 @@ impl Recorder {
             self.countdown - 1
         };
         if (on_grid || force) && self.last_step != Some(step) {
+            if self.trace.time.len() == self.trace.time.capacity() {
+                self.grow();
+            }
             self.trace.time.push(t);
             for (col, id) in self.trace.columns.iter_mut().zip(&self.ids) {
                 col.push(bus.get(*id));
             }
             self.last_step = Some(step);
+        }
+    }
+
+    /// Room for an eighth more samples in every column (at least 1024).
+    #[cold]
+    fn grow(&mut self) {
+        let more = (self.trace.time.capacity() / 8).max(1024);
+        self.trace.time.reserve_exact(more);
+        for c in &mut self.trace.columns {
+            c.reserve_exact(more);
         }
     }
 
