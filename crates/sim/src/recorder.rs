@@ -105,3 +105,36 @@ impl Recorder {
         self.trace
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Past its reservation the recorder grows by an eighth (at least 1024 samples), so a
+    /// long run holds at most about 1.13× its samples, not the up to 2× of doubling; every
+    /// sample is kept in order.
+    #[test]
+    fn past_the_reservation_columns_grow_by_an_eighth() {
+        let mut r = Registry::new();
+        let a = r.register("A_Value_1", "test", "a value").unwrap();
+        let mut bus = Bus::new(&r);
+        let mut rec = Recorder::new(&r, vec![a], 1, 10);
+        let n = 100_000u64;
+        for k in 0..n {
+            bus.set(a, k as f64);
+            rec.sample(&bus, k, k as f64 * 1e-3, false);
+        }
+        let tr = &rec.trace;
+        assert_eq!(tr.time.len(), n as usize);
+        assert!(tr.columns[0]
+            .iter()
+            .enumerate()
+            .all(|(i, &v)| v == i as f64));
+        for cap in [tr.time.capacity(), tr.columns[0].capacity()] {
+            assert!(
+                cap as f64 <= 1.13 * n as f64 + 1024.0,
+                "capacity {cap} for {n} samples"
+            );
+        }
+    }
+}
